@@ -1,0 +1,252 @@
+"""The ``dem-cal`` command: parse options, call one stage function, format its result.
+
+Exit codes: 0 success; 1 some runs failed (the batch still completed) or an
+unexpected error; 2 invalid study file or input; 3 YADE missing; 4 the study
+is busy with another ``dem-cal run``.
+"""
+from __future__ import annotations
+
+import json
+import sys
+import time
+from functools import wraps
+from pathlib import Path
+
+import click
+
+from dem_cal import batch, planning, results, study as study_mod, trying
+from dem_cal.errors import DemCalError
+from dem_cal.scenes import available_scenes, load_scene
+
+EXIT_RUNS_FAILED = 1
+
+
+def _reported(fn):
+    """Turn dem-cal errors into one paragraph on stderr and their exit code."""
+
+    @wraps(fn)
+    def wrapper(*args, **kwargs):
+        try:
+            return fn(*args, **kwargs)
+        except DemCalError as exc:
+            click.echo(f"error: {exc}", err=True)
+            sys.exit(exc.exit_code)
+        except KeyboardInterrupt:
+            click.echo("interrupted: running YADE processes were stopped; `dem-cal run` resumes.", err=True)
+            sys.exit(130)
+
+    return wrapper
+
+
+study_arg = click.argument("study_file", type=click.Path(dir_okay=False, path_type=Path))
+study_dir_opt = click.option("--study-dir", type=click.Path(file_okay=False, path_type=Path), default=None,
+                             help="Store and run directories (default: from the study file).")
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(package_name="dem-cal")
+def main() -> None:
+    """Calibrate DEM rock models with batches of YADE simulations.
+
+    Stages, each reading the study file and the store: plan -> run -> status/export.
+    """
+
+
+@main.command("plan")
+@study_arg
+@study_dir_opt
+@_reported
+def plan_cmd(study_file: Path, study_dir: Path | None) -> None:
+    """Build the design plans of STUDY_FILE and write them to the store."""
+    st = study_mod.load_study(study_file, study_dir)
+    res = planning.plan(st)
+    for name, n in res.plans.items():
+        info = res.info[name]
+        extra = {k: info[k] for k in ("resolution", "alpha", "defining_relation", "centered_discrepancy") if k in info}
+        click.echo(f"plan {name}: {n} design points {json.dumps(extra) if extra else ''}")
+    click.echo(f"{res.jobs} jobs ({len(st.conditions)} conditions x {st.replicates} replicates), "
+               f"{res.runs} distinct runs; store: {st.study_dir / 'store.sqlite'}")
+
+
+def _progress_printer(total_hint: list):
+    state = {"bar": None, "t0": time.time()}
+
+    def on_event(kind: str, data: dict) -> None:
+        if kind == "start":
+            click.echo(f"{data['total']} runs: {data['skipped']} already done, {data['ingested']} recovered "
+                       f"from run directories, {data['todo']} to run on {data['jobs']} parallel jobs")
+            if data["todo"]:
+                state["bar"] = click.progressbar(length=data["todo"], label="running", show_eta=True,
+                                                 show_pos=True, file=sys.stderr)
+                state["bar"].__enter__()
+        elif kind == "done":
+            if data["status"] != "ok":
+                click.echo(f"\n  run {data['run_id']} failed ({data['failure_class']}): "
+                           f"{(data['reason'] or '').strip().splitlines()[-1][:200] if data['reason'] else ''}",
+                           err=True)
+            if state["bar"]:
+                state["bar"].update(1)
+        elif kind == "retry":
+            click.echo(f"\n  run {data['run_id']} {data['failure_class']}: retrying", err=True)
+
+    def close() -> None:
+        if state["bar"]:
+            state["bar"].__exit__(None, None, None)
+
+    return on_event, close
+
+
+@main.command("run")
+@study_arg
+@study_dir_opt
+@click.option("--plan", "plans", multiple=True, help="Only this plan (repeatable; default: all).")
+@click.option("--retry-failed", is_flag=True, help="Run failed runs again too.")
+@click.option("--wait", is_flag=True, help="Queue behind another `dem-cal run` of this study instead of refusing.")
+@_reported
+def run_cmd(study_file: Path, study_dir: Path | None, plans: tuple[str, ...], retry_failed: bool, wait: bool) -> None:
+    """Run every missing YADE run of STUDY_FILE (resumes after a kill)."""
+    st = study_mod.load_study(study_file, study_dir)
+    unknown = [p for p in plans if p not in {x["name"] for x in st.plans}]
+    if unknown:
+        raise study_mod.StudyError(str(st.path), "plans", f"no plan named {unknown[0]!r}.")
+    on_event, close = _progress_printer([])
+    try:
+        res = batch.run(st, plans=list(plans) or None, retry_failed=retry_failed, wait=wait, on_event=on_event)
+    finally:
+        close()
+    click.echo(f"done in {res.wall_time_s:.1f} s: {res.ok} ok, {res.failed} failed, {res.retried} retries, "
+               f"{res.skipped} skipped, {res.ingested} recovered")
+    if res.failed:
+        sys.exit(EXIT_RUNS_FAILED)
+
+
+@main.command("status")
+@study_arg
+@study_dir_opt
+@click.option("--json", "as_json", is_flag=True, help="Machine-readable output.")
+@_reported
+def status_cmd(study_file: Path, study_dir: Path | None, as_json: bool) -> None:
+    """Counts of runs by state and a table of the jobs of STUDY_FILE."""
+    st = study_mod.load_study(study_file, study_dir)
+    s = results.status(st)
+    if as_json:
+        click.echo(json.dumps({"counts": s.counts, "runs": json.loads(s.table.to_json(orient="records"))}, indent=1))
+        return
+    click.echo("  ".join(f"{k}: {v}" for k, v in s.counts.items()))
+    if s.table.empty:
+        click.echo("no plan yet: run `dem-cal plan`")
+        return
+    cols = ["plan", "point", "condition", "replicate", "run_id", "status", "failure_class", "wall_time_s"]
+    cols += [r for r in st.responses[:3]]
+    with_pd = s.table[cols]
+    click.echo(with_pd.to_string(index=False, float_format=lambda v: f"{v:.4g}"))
+
+
+@main.command("export")
+@study_arg
+@study_dir_opt
+@click.option("-o", "--output", type=click.Path(dir_okay=False, path_type=Path), required=True,
+              help="Output file (.csv or .parquet).")
+@click.option("--format", "fmt", type=click.Choice(["csv", "parquet"]), default=None)
+@_reported
+def export_cmd(study_file: Path, study_dir: Path | None, output: Path, fmt: str | None) -> None:
+    """Write the design and the responses of STUDY_FILE as CSV or Parquet."""
+    st = study_mod.load_study(study_file, study_dir)
+    path = results.export(st, output, fmt)
+    click.echo(f"wrote {path}")
+
+
+@main.command("all")
+@study_arg
+@study_dir_opt
+@click.option("-o", "--output", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Export file (default: <study_dir>/results.csv).")
+@click.pass_context
+def all_cmd(ctx: click.Context, study_file: Path, study_dir: Path | None, output: Path | None) -> None:
+    """plan, run and export STUDY_FILE in one go."""
+    ctx.invoke(plan_cmd, study_file=study_file, study_dir=study_dir)
+    try:
+        ctx.invoke(run_cmd, study_file=study_file, study_dir=study_dir, plans=(), retry_failed=False, wait=False)
+    except SystemExit as exc:
+        if exc.code not in (0, None, EXIT_RUNS_FAILED):
+            raise
+    st = study_mod.load_study(study_file, study_dir)
+    ctx.invoke(export_cmd, study_file=study_file, study_dir=study_dir,
+               output=output or st.study_dir / "results.csv", fmt=None)
+    ctx.invoke(status_cmd, study_file=study_file, study_dir=study_dir, as_json=False)
+
+
+@main.command("scenes")
+@click.option("--json", "as_json", is_flag=True)
+@_reported
+def scenes_cmd(as_json: bool) -> None:
+    """List the scenes with their parameters, responses and fidelity levels."""
+    decls = [load_scene(n) for n in available_scenes()]
+    if as_json:
+        click.echo(json.dumps({d.name: {"summary": d.summary,
+                                        "parameters": {p.name: {"unit": p.unit, "default": p.default, "min": p.minimum,
+                                                                "max": p.maximum, "role": p.role} for p in
+                                                       d.parameters.values()},
+                                        "responses": d.responses, "fidelity": d.fidelity} for d in decls}, indent=1))
+        return
+    for d in decls:
+        click.echo(f"{d.name}: {d.summary}")
+        click.echo("  parameters:")
+        for p in d.parameters.values():
+            click.echo(f"    {p.name:28s} {p.unit:7s} default {p.default:<10g} [{p.minimum:g}, {p.maximum:g}]  ({p.role})")
+        click.echo("  responses:")
+        for name, r in d.responses.items():
+            click.echo(f"    {name:28s} {r['unit']:7s} {r.get('doc', '')}")
+        click.echo("  fidelity: " + "; ".join(f"{k} ({v.get('doc', '')})" for k, v in d.fidelity.items()))
+
+
+@main.command("try")
+@click.argument("scene")
+@click.option("--set", "sets", multiple=True, metavar="NAME=VALUE", help="A parameter in SI units (repeatable).")
+@click.option("--fidelity", default="test", show_default=True)
+@click.option("--seed", default=0, show_default=True)
+@click.option("--workdir", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="Where the scratch run directory goes (default: a new temporary folder).")
+@click.option("--timeout", "timeout_s", default=3600.0, show_default=True, help="Seconds before the run is killed.")
+@click.option("--json", "as_json", is_flag=True)
+@_reported
+def try_cmd(scene: str, sets: tuple[str, ...], fidelity: str, seed: int, workdir: Path | None, timeout_s: float,
+            as_json: bool) -> None:
+    """Run SCENE once in a scratch directory and print its responses."""
+    out = trying.try_scene(scene, trying.parse_sets(list(sets)), fidelity=fidelity, seed=seed, workdir=workdir,
+                           timeout_s=timeout_s)
+    if as_json:
+        click.echo(json.dumps(out, indent=1, default=str))
+    else:
+        click.echo(f"{scene} ({fidelity}): {out['status']}"
+                   + (f" ({out['failure_class']}: {out['reason']})" if out["status"] != "ok" else ""))
+        for k, v in out["responses"].items():
+            click.echo(f"  {k:28s} {v:.6g}" if isinstance(v, (int, float)) else f"  {k:28s} {v}")
+        click.echo(f"  wall time {out['wall_time_s']:.1f} s; run directory {out['run_dir']}")
+    if out["status"] != "ok":
+        sys.exit(EXIT_RUNS_FAILED)
+
+
+@main.command("schema")
+@click.option("-o", "--output", type=click.Path(dir_okay=False, path_type=Path), default=None)
+def schema_cmd(output: Path | None) -> None:
+    """Print (or write) the JSON schema of study files."""
+    text = json.dumps(study_mod.STUDY_SCHEMA, indent=2) + "\n"
+    if output:
+        output.write_text(text)
+    else:
+        click.echo(text, nl=False)
+
+
+@main.command("validate")
+@study_arg
+@_reported
+def validate_cmd(study_file: Path) -> None:
+    """Check STUDY_FILE against the schema and the scene; write nothing."""
+    st = study_mod.load_study(study_file)
+    planned = planning.expand(st)
+    click.echo(f"{st.path}: valid ({len(planned)} plans, {sum(len(p.jobs) for p in planned)} jobs)")
+
+
+if __name__ == "__main__":
+    main()

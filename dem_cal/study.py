@@ -1,0 +1,411 @@
+"""Study files: the YAML a user writes, its JSON schema, and its validation.
+
+``load_study(path)`` checks the structure against :data:`STUDY_SCHEMA`, then
+the meaning against the scene's declaration (known parameters, allowed
+ranges, units, design options, lab-data files), and returns a :class:`Study`.
+Every problem raises one :class:`StudyError` naming the file, the key path
+and the reason; nothing is written before a study is valid.
+"""
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import jsonschema
+import yaml
+
+from dem_cal.errors import StudyError
+from dem_cal.scenes import SceneDeclaration, load_scene
+
+NAME = r"^[A-Za-z0-9][A-Za-z0-9_.-]*$"
+_number = {"type": "number"}
+_posint = {"type": "integer", "minimum": 1}
+
+DESIGN_OPTIONS: dict[str, set[str]] = {
+    "plackett_burman": set(),
+    "fractional_factorial": {"resolution", "generators"},
+    "full_factorial": {"levels"},
+    "central_composite": {"face", "alpha", "center"},
+    "box_behnken": {"center"},
+    "latin_hypercube": {"n", "seed", "optimization"},
+    "augment_ccd": {"base", "alpha", "center"},
+    "foldover": {"base"},
+}
+
+STUDY_SCHEMA: dict[str, Any] = {
+    "$schema": "https://json-schema.org/draft/2020-12/schema",
+    "$id": "https://dem-cal.invalid/study.schema.json",
+    "title": "dem-cal study file",
+    "description": "A calibration or exploration study: a scene, factors with bounds (SI units), "
+                   "conditions, responses, design plans and an executor.",
+    "type": "object",
+    "required": ["name", "scene", "factors", "plans"],
+    "additionalProperties": False,
+    "properties": {
+        "name": {"type": "string", "pattern": NAME, "description": "study name (letters, digits, _ . -)"},
+        "description": {"type": "string"},
+        "scene": {"type": "string", "description": "a scene in yade_scenes/ (see `dem-cal scenes`)"},
+        "fidelity": {"type": "string", "default": "default", "description": "a fidelity level of the scene"},
+        "study_dir": {"type": "string", "description": "where the store and run directories go, relative to "
+                                                       "the study file (default: studies/<name>)"},
+        "fixed": {"type": "object", "additionalProperties": _number,
+                  "description": "scene parameters held at a value (SI units)"},
+        "factors": {
+            "type": "array", "minItems": 1,
+            "items": {
+                "type": "object", "required": ["name", "low", "high", "unit"], "additionalProperties": False,
+                "properties": {
+                    "name": {"type": "string", "description": "a scene parameter"},
+                    "low": _number, "high": _number,
+                    "unit": {"type": "string", "description": "SI unit; must match the scene's declaration"},
+                    "log": {"type": "boolean", "default": False, "description": "code the factor in log10"},
+                },
+            },
+        },
+        "conditions": {
+            "type": "array", "minItems": 1,
+            "description": "operating settings; every design point runs at every condition",
+            "items": {"type": "object", "properties": {"name": {"type": "string", "pattern": NAME}},
+                      "additionalProperties": _number},
+        },
+        "responses": {"type": "array", "items": {"type": "string"}, "minItems": 1, "uniqueItems": True},
+        "plans": {
+            "type": "array", "minItems": 1,
+            "items": {
+                "type": "object", "required": ["name", "design"], "additionalProperties": False,
+                "properties": {
+                    "name": {"type": "string", "pattern": NAME},
+                    "design": {"enum": sorted(DESIGN_OPTIONS)},
+                    "factors": {"type": "array", "items": {"type": "string"}, "minItems": 1, "uniqueItems": True,
+                                "description": "a subset of the factors; the others stay at their centre"},
+                    "resolution": {"type": "integer", "minimum": 3, "maximum": 8},
+                    "generators": {"type": "string"},
+                    "levels": {"oneOf": [_posint, {"type": "array", "items": _posint}]},
+                    "face": {"enum": ["circumscribed", "inscribed", "faced"]},
+                    "alpha": {"oneOf": [{"enum": ["rotatable", "orthogonal", "faced"]},
+                                        {"type": "number", "exclusiveMinimum": 0}]},
+                    "center": {"type": "integer", "minimum": 0},
+                    "n": {"type": "integer", "minimum": 2},
+                    "seed": {"type": "integer", "minimum": 0},
+                    "optimization": {"enum": ["random-cd", "lloyd", None]},
+                    "base": {"type": "string", "description": "the plan this one augments"},
+                },
+            },
+        },
+        "replicates": {"type": "integer", "minimum": 1, "default": 1,
+                       "description": "runs per design point and condition, with seeds seed, seed+1, ..."},
+        "seed": {"type": "integer", "minimum": 0, "default": 0},
+        "executor": {
+            "type": "object", "additionalProperties": False,
+            "properties": {
+                "kind": {"enum": ["local"], "default": "local"},
+                "jobs": {"type": "integer", "minimum": 1, "description": "parallel runs (default: cores)"},
+                "threads_per_job": {"type": "integer", "minimum": 1, "default": 1},
+                "timeout_s": {"type": "number", "exclusiveMinimum": 0, "default": 3600},
+                "retries": {"type": "integer", "minimum": 0, "default": 1,
+                            "description": "extra attempts after a crash or a timeout"},
+            },
+        },
+        "targets": {
+            "type": "array",
+            "description": "lab values the responses are calibrated against",
+            "items": {
+                "type": "object", "required": ["response"], "additionalProperties": False,
+                "properties": {
+                    "response": {"type": "string"},
+                    "condition": {"type": "string"},
+                    "value": _number,
+                    "file": {"type": "string", "description": "a lab-data CSV, relative to the study file"},
+                    "column": {"type": "string"},
+                    "where": {"type": "object", "additionalProperties": {"type": ["string", "number"]}},
+                    "unit": {"type": "string", "description": "unit of value or of the file's column"},
+                    "tolerance": {"type": "number", "exclusiveMinimum": 0},
+                    "tolerance_kind": {"enum": ["absolute", "relative", "replicates"]},
+                },
+            },
+        },
+    },
+}
+
+UNIT_FACTORS = {"Pa": 1.0, "kPa": 1e3, "MPa": 1e6, "GPa": 1e9, "N": 1.0, "kN": 1e3, "m": 1.0, "mm": 1e-3,
+                "kg": 1.0, "g": 1e-3, "s": 1.0, "m/s": 1.0, "N/m": 1.0, "-": 1.0, "rad": 1.0,
+                "kg/m^3": 1.0, "kg/s": 1.0, "W": 1.0}
+
+
+@dataclass(frozen=True)
+class Factor:
+    name: str
+    low: float
+    high: float
+    unit: str
+    log: bool = False
+
+
+@dataclass(frozen=True)
+class Condition:
+    name: str
+    values: dict[str, float]
+
+
+@dataclass(frozen=True)
+class Target:
+    response: str
+    condition: str | None
+    values_si: tuple[float, ...]  # one value, or the lab replicates
+    tolerance: float | None
+    tolerance_kind: str
+    source: str
+
+
+@dataclass
+class Study:
+    """A validated study: everything later stages need, in SI units."""
+
+    path: Path
+    name: str
+    scene: SceneDeclaration
+    fidelity: str
+    fixed: dict[str, float]
+    factors: list[Factor]
+    conditions: list[Condition]
+    responses: list[str]
+    plans: list[dict]
+    replicates: int
+    seed: int
+    executor: dict
+    targets: list[Target]
+    study_dir: Path
+    raw: dict = field(repr=False, default_factory=dict)
+
+    def factor(self, name: str) -> Factor:
+        return next(f for f in self.factors if f.name == name)
+
+    def plan(self, name: str) -> dict:
+        return next(p for p in self.plans if p["name"] == name)
+
+
+def _path(parts) -> str:
+    out = ""
+    for p in parts:
+        out += f"[{p}]" if isinstance(p, int) else (f".{p}" if out else str(p))
+    return out or "(top level)"
+
+
+def _schema_error(source: str, data: dict) -> None:
+    validator = jsonschema.Draft202012Validator(STUDY_SCHEMA)
+    errors = sorted(validator.iter_errors(data), key=lambda e: (len(e.absolute_path), list(map(str, e.absolute_path))))
+    if not errors:
+        return
+    e = errors[0]
+    where = _path(e.absolute_path)
+    if e.validator == "additionalProperties":
+        allowed = sorted(e.schema.get("properties", {}))
+        extra = sorted(set(e.instance) - set(allowed)) if isinstance(e.instance, dict) else []
+        bad = extra[0] if extra else "?"
+        if e.schema.get("additionalProperties") not in (False, None):
+            raise StudyError(source, _path([*e.absolute_path, bad]), f"must be a number. Got {e.instance[bad]!r}.")
+        raise StudyError(source, _path([*e.absolute_path, bad]),
+                         f"unknown key {bad!r}. Allowed keys here: {', '.join(allowed)}.")
+    if e.validator == "required":
+        missing = e.message.split("'")[1]
+        raise StudyError(source, where, f"missing required key {missing!r}.")
+    if e.validator == "type":
+        raise StudyError(source, where, f"must be of type {e.validator_value}. Got {e.instance!r}.")
+    if e.validator == "enum":
+        raise StudyError(source, where, f"must be one of {e.validator_value}. Got {e.instance!r}.")
+    raise StudyError(source, where, e.message + ".")
+
+
+def read_yaml(path: Path) -> dict:
+    source = str(path)
+    if not path.exists():
+        raise StudyError(source, "", "no such file. Check the path of the study file.")
+    if path.stat().st_size > 1_000_000:
+        raise StudyError(source, "", f"a study file must be below 1 MB. Got {path.stat().st_size} bytes.")
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise StudyError(source, "", f"must be UTF-8 text. Byte {exc.start} is not: save the file as UTF-8.") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        at = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        raise StudyError(source, "", f"is not valid YAML{at}: {getattr(exc, 'problem', exc)}.") from None
+    if not isinstance(data, dict):
+        raise StudyError(source, "", f"must be a YAML mapping of keys (name, scene, factors, ...). Got {type(data).__name__}.")
+    return data
+
+
+def load_study(path: str | os.PathLike, study_dir: str | os.PathLike | None = None) -> Study:
+    """Read and validate a study file; raise StudyError on the first problem."""
+    path = Path(path).resolve()
+    source = str(path)
+    data = read_yaml(path)
+    _schema_error(source, data)
+    scene = load_scene(data["scene"], source=source)
+    fidelity = data.get("fidelity", "default")
+    if fidelity not in scene.fidelity:
+        raise StudyError(source, "fidelity", f"scene {scene.name!r} has fidelity levels "
+                         f"{sorted(scene.fidelity)}. Got {fidelity!r}.")
+
+    def param(name: str, key: str):
+        if name not in scene.parameters:
+            raise StudyError(source, key, f"{name!r} is not a parameter of scene {scene.name!r}. "
+                             f"Known: {', '.join(sorted(scene.parameters))}.")
+        return scene.parameters[name]
+
+    fixed = {}
+    for name, value in (data.get("fixed") or {}).items():
+        fixed[name] = param(name, f"fixed.{name}").check(value, source, f"fixed.{name}")
+
+    factors: list[Factor] = []
+    for i, f in enumerate(data["factors"]):
+        key = f"factors[{i}]"
+        p = param(f["name"], key + ".name")
+        if any(g.name == f["name"] for g in factors):
+            raise StudyError(source, key + ".name", f"factor {f['name']!r} is listed twice.")
+        if f["name"] in fixed:
+            raise StudyError(source, key + ".name", f"{f['name']!r} is both a factor and fixed: keep one.")
+        if f["unit"] != p.unit:
+            raise StudyError(source, key + ".unit", f"{f['name']!r} is in {p.unit!r} (SI). Got {f['unit']!r}: "
+                             f"convert the bounds to {p.unit}.")
+        low = p.check(f["low"], source, key + ".low")
+        high = p.check(f["high"], source, key + ".high")
+        if not high > low:
+            raise StudyError(source, key, f"low must be below high. Got low={f['low']!r}, high={f['high']!r}.")
+        if f.get("log") and low <= 0:
+            raise StudyError(source, key + ".log", f"a log-scaled factor needs low > 0. Got low={f['low']!r}.")
+        factors.append(Factor(f["name"], float(low), float(high), f["unit"], bool(f.get("log", False))))
+    factor_names = {f.name for f in factors}
+
+    conditions: list[Condition] = []
+    for i, c in enumerate(data.get("conditions") or [{}]):
+        key = f"conditions[{i}]"
+        values = {}
+        for name, value in c.items():
+            if name == "name":
+                continue
+            p = param(name, f"{key}.{name}")
+            if name in factor_names:
+                raise StudyError(source, f"{key}.{name}", f"{name!r} is a factor and cannot also be a condition.")
+            values[name] = p.check(value, source, f"{key}.{name}")
+        cname = c.get("name", f"c{i}")
+        if any(x.name == cname for x in conditions):
+            raise StudyError(source, key + ".name", f"condition name {cname!r} is used twice.")
+        conditions.append(Condition(cname, values))
+
+    responses = data.get("responses") or sorted(scene.responses)
+    for i, r in enumerate(responses):
+        if r not in scene.responses:
+            raise StudyError(source, f"responses[{i}]", f"{r!r} is not a response of scene {scene.name!r}. "
+                             f"Known: {', '.join(sorted(scene.responses))}.")
+
+    plans = _check_plans(source, data["plans"], [f.name for f in factors])
+    executor = _check_executor(data.get("executor") or {})
+    targets = [_load_target(source, path.parent, i, t, responses, conditions) for i, t in
+               enumerate(data.get("targets") or [])]
+    if study_dir is None:
+        study_dir = path.parent / data.get("study_dir", f"studies/{data['name']}")
+    return Study(path, data["name"], scene, fidelity, fixed, factors, conditions, list(responses), plans,
+                 int(data.get("replicates", 1)), int(data.get("seed", 0)), executor, targets,
+                 Path(study_dir).resolve(), data)
+
+
+def _check_plans(source: str, plans: list[dict], factor_names: list[str]) -> list[dict]:
+    seen: list[str] = []
+    out = []
+    for i, plan in enumerate(plans):
+        key = f"plans[{i}]"
+        if plan["name"] in seen:
+            raise StudyError(source, key + ".name", f"plan name {plan['name']!r} is used twice.")
+        design = plan["design"]
+        extra = set(plan) - {"name", "design", "factors"} - DESIGN_OPTIONS[design]
+        if extra:
+            raise StudyError(source, f"{key}.{sorted(extra)[0]}", f"design {design!r} takes only "
+                             f"{sorted(DESIGN_OPTIONS[design]) or 'no options'}.")
+        for j, name in enumerate(plan.get("factors", [])):
+            if name not in factor_names:
+                raise StudyError(source, f"{key}.factors[{j}]", f"{name!r} is not a factor of this study. "
+                                 f"Factors: {', '.join(factor_names)}.")
+        if design in ("augment_ccd", "foldover"):
+            base = plan.get("base")
+            if base is None:
+                raise StudyError(source, key, f"design {design!r} needs 'base': the name of an earlier plan.")
+            if base not in seen:
+                raise StudyError(source, key + ".base", f"{base!r} is not an earlier plan. Earlier plans: {seen or 'none'}.")
+            base_plan = next(p for p in out if p["name"] == base)
+            if plan.get("factors") and plan["factors"] != base_plan.get("factors", factor_names):
+                raise StudyError(source, key + ".factors", "an augmentation keeps the factors of its base plan.")
+            plan = {**plan, "factors": base_plan.get("factors", factor_names)}
+        if design == "latin_hypercube" and "n" not in plan:
+            raise StudyError(source, key, "design 'latin_hypercube' needs 'n', the number of runs.")
+        if design == "fractional_factorial" and "resolution" in plan and "generators" in plan:
+            raise StudyError(source, key, "give either 'resolution' or 'generators', not both.")
+        seen.append(plan["name"])
+        out.append({**plan, "factors": plan.get("factors", factor_names)})
+    return out
+
+
+def _check_executor(executor: dict) -> dict:
+    cores = os.cpu_count() or 1
+    threads = int(executor.get("threads_per_job", 1))
+    jobs = int(executor.get("jobs", max(1, cores // threads)))
+    return {"kind": executor.get("kind", "local"), "jobs": jobs, "threads_per_job": threads,
+            "timeout_s": float(executor.get("timeout_s", 3600.0)), "retries": int(executor.get("retries", 1))}
+
+
+def _load_target(source: str, base: Path, i: int, t: dict, responses: list[str],
+                 conditions: list[Condition]) -> Target:
+    key = f"targets[{i}]"
+    if t["response"] not in responses:
+        raise StudyError(source, key + ".response", f"{t['response']!r} is not among the study's responses {responses}.")
+    if "condition" in t and t["condition"] not in {c.name for c in conditions}:
+        raise StudyError(source, key + ".condition", f"{t['condition']!r} is not a condition name. "
+                         f"Known: {[c.name for c in conditions]}.")
+    unit = t.get("unit", "-")
+    if unit not in UNIT_FACTORS:
+        raise StudyError(source, key + ".unit", f"unknown unit {unit!r}. Known: {', '.join(sorted(UNIT_FACTORS))}.")
+    scale = UNIT_FACTORS[unit]
+    if ("value" in t) == ("file" in t):
+        raise StudyError(source, key, "give either 'value' or 'file' (with 'column').")
+    if "value" in t:
+        if not math.isfinite(t["value"]):
+            raise StudyError(source, key + ".value", f"must be finite. Got {t['value']!r}.")
+        values: tuple[float, ...] = (t["value"] * scale,)
+        origin = "study file"
+    else:
+        values = _target_from_file(source, key, base / t["file"], t.get("column"), t.get("where") or {}, scale)
+        origin = t["file"]
+    kind = t.get("tolerance_kind", "relative")
+    if kind == "replicates" and len(values) < 2:
+        raise StudyError(source, key + ".tolerance_kind", "'replicates' needs a lab file with two or more rows.")
+    return Target(t["response"], t.get("condition"), values, t.get("tolerance"), kind, origin)
+
+
+def _target_from_file(source: str, key: str, path: Path, column: str | None, where: dict,
+                      scale: float) -> tuple[float, ...]:
+    import pandas as pd
+
+    if not path.exists():
+        raise StudyError(source, key + ".file", f"lab-data file {str(path)!r} does not exist.")
+    if column is None:
+        raise StudyError(source, key + ".column", "a target read from a file needs 'column'.")
+    try:
+        frame = pd.read_csv(path, comment="#")
+    except Exception as exc:  # noqa: BLE001 - any unreadable CSV is a user error
+        raise StudyError(source, key + ".file", f"cannot read {str(path)!r} as CSV: {exc}.") from None
+    if column not in frame.columns:
+        raise StudyError(source, key + ".column", f"{column!r} is not a column of {path.name}. "
+                         f"Columns: {', '.join(map(str, frame.columns))}.")
+    for col, value in where.items():
+        if col not in frame.columns:
+            raise StudyError(source, f"{key}.where.{col}", f"{col!r} is not a column of {path.name}.")
+        frame = frame[frame[col].astype(str) == str(value)]
+    values = pd.to_numeric(frame[column], errors="coerce").dropna()
+    if values.empty:
+        raise StudyError(source, key, f"no numeric value of {column!r} in {path.name} matches {where}.")
+    return tuple(float(v) * scale for v in values)

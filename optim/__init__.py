@@ -1,0 +1,1 @@
+"""Congruence errors and weighted multi-objective optimisation over surrogates (pure numerics, no I/O)."""

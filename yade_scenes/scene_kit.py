@@ -1,0 +1,277 @@
+"""YADE-side plumbing shared by every scene.
+
+A scene is a file ``yade_scenes/<scene>.py`` that reads as physics: it defines
+``simulate(ctx)`` and ends with ``scene_kit.main(simulate)``.  Everything else a
+run needs lives here, once: reading ``params.json`` from the run directory,
+health checks (NaN, bodies leaving the domain, impossible speeds), a cache for
+expensive packings, and the atomic ``result.json`` / ``series.csv`` writing of
+the run-directory contract (see ``shared/ARCHITECTURE.md``).
+
+This module runs only inside YADE's Python (Debian's ``/usr/bin/python3`` with
+YADE's module folder on ``sys.path``, or the ``yade`` launcher).  It imports
+only the standard library, numpy and YADE.
+"""
+import glob
+import hashlib
+import json
+import math
+import os
+import sys
+import time
+import traceback
+
+
+def _make_yade_importable():
+    """Put YADE's module folder on sys.path when started by plain python3.
+
+    Debian's ``python3-yade`` link points to a folder that does not exist; the
+    modules live in ``/usr/lib/<triplet>/yade-double/py`` (YADE_NOTES).
+    """
+    if "yade" in sys.modules:
+        return
+    extra = os.environ.get("DEM_CAL_YADE_PY")
+    candidates = [extra] if extra else []
+    candidates += sorted(glob.glob("/usr/lib/*/yade*/py"))
+    for folder in candidates:
+        if folder and os.path.isdir(os.path.join(folder, "yade")):
+            if folder not in sys.path:
+                sys.path.insert(0, folder)
+            return
+
+
+_make_yade_importable()
+
+import numpy as np  # noqa: E402
+import yade  # noqa: E402
+import yade.config  # noqa: E402
+from yade.wrapper import Omega  # noqa: E402
+
+O = Omega()
+
+# PyRunner commands (YADE's own helpers use them) run in __main__'s namespace,
+# which the yade launcher fills and plain python3 does not.
+import __main__  # noqa: E402
+
+__main__.yade = yade
+__main__.O = O
+
+RESULT_FILE = "result.json"
+PARAMS_FILE = "params.json"
+SERIES_FILE = "series.csv"
+INVOCATIONS_FILE = "invocations.log"
+
+
+class SceneFailure(Exception):
+    """A run that ended without a usable result, with a failure class.
+
+    Classes used by the scenes: ``exploded`` (NaN or infinite state, bodies
+    leaving the domain, impossible speeds), ``no_breakage`` (the specimen
+    never failed before the displacement limit), ``bad_params``.
+    """
+
+    def __init__(self, failure_class, reason, responses=None):
+        super().__init__(reason)
+        self.failure_class = failure_class
+        self.reason = reason
+        self.responses = responses or {}
+
+
+class Context:
+    """What a scene gets: its run directory, parameters, seed and fidelity."""
+
+    def __init__(self, run_dir, params, seed, fidelity, threads):
+        self.run_dir = run_dir
+        self.params = params
+        self.seed = seed
+        self.fidelity = fidelity
+        self.threads = threads
+        self.timings = {}
+        self.series = {}
+
+    def timer(self, name):
+        """Context manager adding the wall time of a block to ``timings[name]``."""
+        ctx = self
+
+        class _Timer:
+            def __enter__(self):
+                self.t0 = time.perf_counter()
+
+            def __exit__(self, *exc):
+                ctx.timings[name] = ctx.timings.get(name, 0.0) + time.perf_counter() - self.t0
+                return False
+
+        return _Timer()
+
+    def add_series(self, name, columns, rows):
+        """Keep a time series (columns with units in their names) for series.csv."""
+        self.series[name] = (list(columns), rows)
+
+
+def _run_dir_from_argv():
+    """The run directory: first argument, or ``run_dir`` from a yade-batch table."""
+    args = [a for a in sys.argv[1:] if not a.startswith("-")]
+    if args:
+        return os.path.abspath(args[0])
+    from yade import utils  # yade-batch passes parameters through a table
+
+    utils.readParamsFromTable(run_dir="", noTableOk=True, unknownOk=True)
+    from yade.params import table
+
+    if getattr(table, "run_dir", ""):
+        return os.path.abspath(table.run_dir)
+    raise SystemExit("usage: scene.py RUN_DIR (a folder holding params.json)")
+
+
+def write_json_atomic(path, data):
+    tmp = path + ".tmp.%d" % os.getpid()
+    with open(tmp, "w") as f:
+        json.dump(data, f, indent=1, sort_keys=True, allow_nan=True)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def _write_series(run_dir, series):
+    """All series of a run in one long CSV: series,<columns...> (empty cells pad)."""
+    if not series:
+        return []
+    columns = []
+    for cols, _ in series.values():
+        for c in cols:
+            if c not in columns:
+                columns.append(c)
+    path = os.path.join(run_dir, SERIES_FILE)
+    tmp = path + ".tmp.%d" % os.getpid()
+    with open(tmp, "w") as f:
+        f.write("series," + ",".join(columns) + "\n")
+        for name, (cols, rows) in series.items():
+            index = [columns.index(c) for c in cols]
+            for row in rows:
+                cells = [""] * len(columns)
+                for i, v in zip(index, row):
+                    cells[i] = repr(float(v))
+                f.write(name + "," + ",".join(cells) + "\n")
+    os.replace(tmp, path)
+    return [SERIES_FILE]
+
+
+def _finite_or_none(value):
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def _clean(mapping):
+    return {k: _finite_or_none(float(v)) if isinstance(v, (int, float, np.floating, np.integer)) and not isinstance(v, bool) else v
+            for k, v in mapping.items()}
+
+
+def advance(steps):
+    """Run ``steps`` time steps now.
+
+    ``O.run(n, True)`` costs about 40 ms per call in its wait loop (measured
+    here), so a scene that samples every few dozen steps calls ``O.step()``.
+    """
+    step = O.step
+    for _ in range(steps):
+        step()
+
+
+def check_health(domain_min, domain_max, max_speed_m_s):
+    """Raise SceneFailure('exploded') on NaN state, escaped bodies or absurd speeds.
+
+    YADE's release build has no NaN checks (YADE_NOTES): call this every few
+    hundred steps.
+    """
+    lo = np.asarray(domain_min, dtype=float)
+    hi = np.asarray(domain_max, dtype=float)
+    for b in O.bodies:
+        if b is None:
+            continue
+        p = b.state.pos
+        v = b.state.vel
+        pos = np.array([p[0], p[1], p[2]])
+        if not np.all(np.isfinite(pos)) or not all(math.isfinite(c) for c in (v[0], v[1], v[2])):
+            raise SceneFailure("exploded", "body %d has a non-finite position or velocity at step %d" % (b.id, O.iter))
+        if np.any(pos < lo) or np.any(pos > hi):
+            raise SceneFailure("exploded", "body %d left the domain box at step %d (pos %s)" % (b.id, O.iter, pos.tolist()))
+        speed = math.sqrt(v[0] ** 2 + v[1] ** 2 + v[2] ** 2)
+        if speed > max_speed_m_s:
+            raise SceneFailure("exploded", "body %d moves at %.3g m/s > %.3g m/s at step %d" % (b.id, speed, max_speed_m_s, O.iter))
+
+
+def cached_pack(key, build):
+    """Load a SpherePack cached under a hash of ``key``, or build and cache it.
+
+    The cache folder is ``$DEM_CAL_CACHE_DIR`` (dem-cal points it into the study
+    directory) or ``~/.cache/dem-cal``.  Returns ``(pack, was_cached)``.
+    """
+    from yade import pack
+
+    folder = os.environ.get("DEM_CAL_CACHE_DIR") or os.path.join(os.path.expanduser("~"), ".cache", "dem-cal")
+    folder = os.path.join(folder, "packings")
+    os.makedirs(folder, exist_ok=True)
+    digest = hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()[:20]
+    path = os.path.join(folder, digest + ".spheres")
+    if os.path.exists(path):
+        sp = pack.SpherePack()
+        sp.load(path)
+        return sp, True
+    sp = build()
+    tmp = path + ".tmp.%d" % os.getpid()
+    sp.save(tmp)
+    os.replace(tmp, path)
+    with open(os.path.join(folder, digest + ".json"), "w") as f:
+        json.dump(key, f, sort_keys=True)
+    return sp, False
+
+
+def main(simulate):
+    """Run ``simulate(ctx)`` in the run directory and write result.json.
+
+    ``simulate`` returns ``{"responses": {...}, "diagnostics": {...}}`` or raises
+    SceneFailure.  Exit code 0 means result.json was written (status ok or a
+    classified failure); an unexpected exception writes a ``scene_error``
+    result with the traceback and exits 1.
+    """
+    run_dir = _run_dir_from_argv()
+    with open(os.path.join(run_dir, PARAMS_FILE)) as f:
+        spec = json.load(f)
+    threads = int(os.environ.get("OMP_NUM_THREADS", "1"))
+    with open(os.path.join(run_dir, INVOCATIONS_FILE), "a") as f:
+        f.write("%d %.3f\n" % (os.getpid(), time.time()))
+    ctx = Context(run_dir, spec["params"], int(spec.get("seed", 0)), spec.get("fidelity", "default"), threads)
+    t0 = time.perf_counter()
+    status, failure_class, reason, responses, diagnostics, code = "ok", None, None, {}, {}, 0
+    try:
+        out = simulate(ctx)
+        responses = out.get("responses", {})
+        diagnostics = out.get("diagnostics", {})
+    except SceneFailure as e:
+        status, failure_class, reason, responses = "failed", e.failure_class, e.reason, e.responses
+    except Exception:  # noqa: BLE001 - any scene bug becomes a recorded failure
+        status, failure_class, reason, code = "failed", "scene_error", traceback.format_exc(), 1
+        sys.stderr.write(reason)
+    t_io = time.perf_counter()
+    files = _write_series(run_dir, ctx.series)
+    ctx.timings["io_s"] = time.perf_counter() - t_io
+    diagnostics.update({
+        "steps": int(O.iter),
+        "dt_s": float(O.dt),
+        "simulated_time_s": float(O.time),
+        "wall_time_s": time.perf_counter() - t0,
+        "timings_s": ctx.timings,
+        "yade_version": str(yade.config.version),
+        "threads": threads,
+        "pid": os.getpid(),
+    })
+    write_json_atomic(os.path.join(run_dir, RESULT_FILE), {
+        "status": status,
+        "failure_class": failure_class,
+        "reason": reason,
+        "responses": _clean(responses),
+        "diagnostics": diagnostics,
+        "series_files": files,
+    })
+    sys.stdout.flush()
+    os._exit(code)  # skip YADE's slow interpreter teardown
