@@ -13,7 +13,8 @@ import fcntl
 import json
 import os
 import time
-from concurrent.futures import FIRST_COMPLETED, Future, wait
+from concurrent.futures import FIRST_COMPLETED, Future
+from concurrent.futures import wait as wait_any
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Iterable
@@ -116,7 +117,7 @@ def run(study: Study, plans: Iterable[str] | None = None, retry_failed: bool = F
             while queue or pending:
                 while queue and len(pending) < jobs:
                     submit(queue.pop(0))
-                done, _ = wait(list(pending), return_when=FIRST_COMPLETED)
+                done, _ = wait_any(list(pending), return_when=FIRST_COMPLETED)
                 for future in done:
                     row = pending.pop(future)
                     outcome = future.result()

@@ -15,7 +15,7 @@ from pathlib import Path
 
 from dem_cal.errors import StudyError
 
-SCENES_DIR = Path(os.environ.get("DEM_CAL_SCENES_DIR", Path(__file__).resolve().parent.parent / "yade_scenes"))
+BUILTIN_SCENES = Path(__file__).resolve().parent.parent / "yade_scenes"
 _IMPORT = re.compile(r"^\s*(?:import|from)\s+([A-Za-z_][A-Za-z0-9_]*)", re.MULTILINE)
 
 
@@ -85,12 +85,19 @@ class SceneDeclaration:
         return sorted(seen)
 
 
-def available_scenes(folder: Path = SCENES_DIR) -> list[str]:
+def scenes_dir() -> Path:
+    """``$DEM_CAL_SCENES_DIR`` if set (a user's own scenes), else the shipped ``yade_scenes/``."""
+    return Path(os.environ.get("DEM_CAL_SCENES_DIR") or BUILTIN_SCENES)
+
+
+def available_scenes(folder: Path | None = None) -> list[str]:
+    folder = folder or scenes_dir()
     return sorted(p.stem for p in folder.glob("*.json") if (folder / f"{p.stem}.py").exists())
 
 
-def load_scene(name: str, folder: Path = SCENES_DIR, source: str = "scene") -> SceneDeclaration:
+def load_scene(name: str, folder: Path | None = None, source: str = "scene") -> SceneDeclaration:
     """Read and check a scene declaration; unknown scenes name the known ones."""
+    folder = folder or scenes_dir()
     decl_path = folder / f"{name}.json"
     if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z0-9_]+", name) or not decl_path.exists():
         raise StudyError(source, "scene", f"unknown scene {name!r}. Known scenes: {', '.join(available_scenes(folder))}.")

@@ -44,7 +44,8 @@ def to_natural(space: FactorSpace, coded: np.ndarray) -> np.ndarray:
     """Map coded values (rows of runs) to natural units."""
     tlo, thi, lg = space._transformed_bounds()
     t = (tlo + thi) / 2.0 + np.asarray(coded, float) * (thi - tlo) / 2.0
-    return np.where(lg, 10.0 ** t, t)
+    t[..., lg] = 10.0 ** t[..., lg]
+    return t
 
 
 def to_coded(space: FactorSpace, natural: np.ndarray) -> np.ndarray:

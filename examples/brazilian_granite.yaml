@@ -1,0 +1,52 @@
+# Brazilian tensile test of a bonded-particle granite disc, calibrated against
+# Lac du Bonnet granite (tensile strength) and Malsburg granite (Young's modulus).
+# Runs 17 YADE simulations, about 4 minutes on 2 cores:
+#   dem-cal all examples/brazilian_granite.yaml
+name: brazilian_granite
+description: Screen five BPM micro-parameters, then a face-centred CCD on the two that set strength and modulus.
+scene: brazilian
+fidelity: default
+
+fixed:
+  density_kg_m3: 2623          # Malsburg granite, Rae et al. (2020)
+  assumed_poisson_ratio: 0.22  # Malsburg granite, Rae et al. (2020)
+
+factors:
+  - {name: bond_tensile_strength_Pa, low: 5.0e+6, high: 4.0e+7, unit: Pa, log: true}
+  - {name: bond_shear_strength_Pa,   low: 1.0e+7, high: 8.0e+7, unit: Pa, log: true}
+  - {name: young_modulus_Pa,         low: 1.5e+10, high: 8.0e+10, unit: Pa, log: true}
+  - {name: stiffness_ratio,          low: 0.1,    high: 0.5,    unit: "-"}
+  - {name: friction_angle_rad,       low: 0.35,   high: 0.70,   unit: rad}
+
+conditions:
+  - {name: D50_t20, diameter_m: 0.05, thickness_m: 0.02, loading_rate_m_s: 0.05}
+
+responses: [tensile_strength_Pa, apparent_young_modulus_Pa, stiffness_N_m, peak_force_N, broken_bond_fraction]
+
+plans:
+  - {name: screen, design: plackett_burman}
+  - name: rsm
+    design: central_composite
+    factors: [bond_tensile_strength_Pa, young_modulus_Pa]
+    face: faced
+    center: 1
+
+replicates: 1
+seed: 7
+
+executor: {kind: local, jobs: 2, threads_per_job: 1, timeout_s: 900, retries: 1}
+
+targets:
+  - response: tensile_strength_Pa
+    file: ../lab_data/granite_tensile_strength_summary.csv
+    column: value
+    where: {rock: Lac du Bonnet granite, property: average Brazilian tensile strength BTS0}
+    unit: MPa
+    tolerance: 0.1
+    tolerance_kind: relative
+  - response: apparent_young_modulus_Pa
+    file: ../lab_data/granite_gneiss_ucs_rae2020.csv
+    column: elastic_modulus_GPa
+    where: {lithology: Marlsburg Granite}
+    unit: GPa
+    tolerance_kind: replicates

@@ -1,0 +1,65 @@
+"""Shared fixtures: study files written into temporary folders, and a scenes folder with faults."""
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+ROOT = Path(__file__).resolve().parent.parent
+SCENES = ROOT / "yade_scenes"
+FAULTS = Path(__file__).resolve().parent / "fault_scenes"
+DEM_CAL = [sys.executable, "-m", "dem_cal.cli"]
+
+
+def yade_available() -> bool:
+    probe = "import sys,glob; sys.path[:0]=glob.glob('/usr/lib/*/yade*/py'); import yade"
+    try:
+        return subprocess.run(["/usr/bin/python3", "-c", probe], capture_output=True, timeout=60).returncode == 0
+    except (OSError, subprocess.TimeoutExpired):
+        return False
+
+
+requires_yade = pytest.mark.skipif(not yade_available(), reason="Debian's yade package is not installed")
+
+
+def write_study(folder: Path, data: dict, name: str = "study.yaml") -> Path:
+    path = folder / name
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return path
+
+
+def brazilian_study(**overrides) -> dict:
+    """A small valid Brazilian study at the test fidelity."""
+    data = {
+        "name": "small",
+        "scene": "brazilian",
+        "fidelity": "test",
+        "fixed": {"density_kg_m3": 2650.0},
+        "factors": [
+            {"name": "bond_tensile_strength_Pa", "low": 1.0e7, "high": 3.0e7, "unit": "Pa"},
+            {"name": "young_modulus_Pa", "low": 1.5e10, "high": 4.5e10, "unit": "Pa", "log": True},
+        ],
+        "conditions": [{"name": "small_disc", "loading_rate_m_s": 0.05}],
+        "responses": ["tensile_strength_Pa", "stiffness_N_m", "apparent_young_modulus_Pa", "peak_force_N"],
+        "plans": [{"name": "ff", "design": "full_factorial"}],
+        "seed": 3,
+        "executor": {"jobs": 2, "threads_per_job": 1, "timeout_s": 300, "retries": 0},
+    }
+    data.update(overrides)
+    return data
+
+
+@pytest.fixture
+def fault_scenes(tmp_path, monkeypatch) -> Path:
+    """A scenes folder holding the fault-injection scene and the real scene_kit."""
+    folder = tmp_path / "scenes"
+    folder.mkdir()
+    shutil.copy(FAULTS / "faulty.py", folder)
+    shutil.copy(FAULTS / "faulty.json", folder)
+    shutil.copy(SCENES / "scene_kit.py", folder)
+    monkeypatch.setenv("DEM_CAL_SCENES_DIR", str(folder))
+    return folder

@@ -1,0 +1,42 @@
+"""A scene that misbehaves on request, to inject faults into the orchestration.
+
+It runs in YADE's Python through the real scene_kit (copied beside it by the
+tests) but simulates nothing: ``mode`` picks the fault.  Not a physics test.
+"""
+import os
+import sys
+import time
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import scene_kit  # noqa: E402
+from scene_kit import O, SceneFailure  # noqa: E402
+
+from yade import utils  # noqa: E402
+
+
+def simulate(ctx):
+    mode = int(ctx.params["mode"])
+    x = ctx.params["x"]
+    if mode == 1:
+        raise RuntimeError("injected scene error")
+    if mode == 2:
+        os.abort()  # SIGABRT, like a failed C++ assertion
+    if mode == 3:
+        os.system("sleep 600 &")  # a grandchild that must die with the run
+        time.sleep(600)
+    if mode == 4:
+        O.bodies.append(utils.sphere((0, 0, 0), 0.01))
+        O.bodies[0].state.vel = (float("nan"), 0, 0)
+        scene_kit.check_health((-1, -1, -1), (1, 1, 1), 100.0)
+    if mode == 5:
+        with open(os.path.join(ctx.run_dir, "result.json"), "w") as f:
+            f.write('{"status": "ok", "respon')
+        os._exit(0)
+    if mode == 6:
+        raise SceneFailure("no_breakage", "injected: the specimen never failed")
+    time.sleep(ctx.params["sleep_s"])
+    return {"responses": {"y": x * x}, "diagnostics": {}}
+
+
+if __name__ == "__main__":
+    scene_kit.main(simulate)

@@ -1,0 +1,78 @@
+"""The Brazilian scene in real YADE: the responses calibration relies on are finite, positive and move the right way."""
+import json
+import math
+
+import pytest
+
+from conftest import brazilian_study, requires_yade, write_study
+from dem_cal import load_study, results_frame, run
+from dem_cal.batch import run_dir_of
+
+pytestmark = [requires_yade, pytest.mark.yade]
+
+
+@pytest.fixture(scope="module")
+def factorial(tmp_path_factory):
+    """2x2 full factorial over bond tensile strength and Young's modulus, at the test fidelity (4 runs)."""
+    folder = tmp_path_factory.mktemp("brazilian")
+    study = load_study(write_study(folder, brazilian_study()))
+    result = run(study)
+    return study, result, results_frame(study)
+
+
+def test_all_runs_finish_with_a_broken_disc(factorial):
+    study, result, frame = factorial
+    assert result.ok == 4 and result.failed == 0
+    assert set(frame.stop_reason) == {"post_peak_drop"}
+    for rid in frame.run_id:
+        rd = run_dir_of(study, rid)
+        res = json.loads((rd / "result.json").read_text())
+        assert res["diagnostics"]["yade_version"] == "2023.02a"
+        assert res["responses"]["particle_count"] > 100 and res["responses"]["bond_count"] > 2 * 100
+        assert 0 < res["responses"]["broken_bond_fraction"] < 1
+        header = (rd / "series.csv").read_text().splitlines()[0]
+        assert header == "series,time_s,platen_displacement_m,force_N,transverse_expansion_m"
+
+
+def test_strength_and_stiffness_are_finite_and_positive(factorial):
+    _, _, frame = factorial
+    for col in ("tensile_strength_Pa", "stiffness_N_m", "apparent_young_modulus_Pa", "peak_force_N"):
+        values = frame[col].astype(float)
+        assert all(math.isfinite(v) and v > 0 for v in values), (col, values.tolist())
+    # sigma_t = 2F/(pi D t) on the test disc (D = 40 mm, t = 12 mm)
+    ratio = frame.tensile_strength_Pa / (2 * frame.peak_force_N / (math.pi * 0.04 * 0.012))
+    assert ratio.tolist() == pytest.approx([1.0] * 4)
+
+
+def test_tensile_strength_rises_with_bond_strength(factorial):
+    _, _, frame = factorial
+    for _, level in frame.groupby("young_modulus_Pa"):
+        level = level.sort_values("bond_tensile_strength_Pa")
+        low, high = level.tensile_strength_Pa.tolist()
+        assert high > 1.3 * low, (low, high)
+
+
+def test_stiffness_and_apparent_modulus_rise_with_young_modulus(factorial):
+    _, _, frame = factorial
+    for _, level in frame.groupby("bond_tensile_strength_Pa"):
+        level = level.sort_values("young_modulus_Pa")
+        k_low, k_high = level.stiffness_N_m.tolist()
+        e_low, e_high = level.apparent_young_modulus_Pa.tolist()
+        assert k_high > 1.5 * k_low, (k_low, k_high)  # the modulus was tripled
+        assert e_high > 1.5 * e_low, (e_low, e_high)
+
+
+def test_one_thread_runs_are_deterministic(factorial, tmp_path):
+    study, _, frame = factorial
+    again = load_study(write_study(tmp_path, brazilian_study(plans=[{"name": "ff", "design": "full_factorial"}])))
+    first = frame.iloc[0]
+    from dem_cal.runner import execute_run, write_params
+
+    row = {"run_id": first.run_id, "scene": "brazilian", "scene_hash": again.scene.code_hash(), "seed": 3,
+           "fidelity": "test", "params": json.loads((run_dir_of(study, first.run_id) / "params.json").read_text())["params"]}
+    rd = tmp_path / "repeat"
+    write_params(rd, row)
+    out = execute_run(rd, again.scene.script, threads=1, timeout_s=300, cache_dir=tmp_path / "cache")
+    assert out["status"] == "ok"
+    assert out["responses"]["peak_force_N"] == first.peak_force_N
+    assert out["responses"]["stiffness_N_m"] == first.stiffness_N_m

@@ -1,0 +1,54 @@
+"""Run ids: pinned, content-addressed, shared between plans, changed only by what changes a result."""
+from conftest import brazilian_study, write_study
+from dem_cal import load_study
+from dem_cal.planning import expand, plan, run_id
+from dem_cal.store import Store
+
+
+def test_run_id_is_pinned():
+    # a change of hashing must never be silent: it would orphan every stored run
+    assert run_id("brazilian", "abc", {"x_m": 1.0, "n": 2}, 3, "test") == "1130c45605caf9be"
+    assert run_id("brazilian", "abc", {"n": 2, "x_m": 1.0}, 3, "test") == "1130c45605caf9be"
+    assert run_id("brazilian", "abc", {"x_m": 1.0000001, "n": 2}, 3, "test") != "1130c45605caf9be"
+
+
+def ids(study_path):
+    return {(pp.name, j[0], j[1], j[2]): j[3] for pp in expand(load_study(study_path)) for j in pp.jobs}
+
+
+def test_changing_a_bound_changes_only_the_affected_runs(tmp_path):
+    data = brazilian_study()
+    before = ids(write_study(tmp_path, data))
+    data["factors"][0]["high"] = 3.5e7  # only the runs at the high level of this factor change
+    after = ids(write_study(tmp_path, data))
+    changed = {k for k in before if before[k] != after[k]}
+    assert len(before) == 4 and len(changed) == 2
+
+
+def test_editing_the_scene_changes_every_run_id(tmp_path, fault_scenes):
+    data = {"name": "f", "scene": "faulty", "factors": [{"name": "x", "low": -1, "high": 1, "unit": "m"}],
+            "plans": [{"name": "p", "design": "full_factorial", "levels": 3}]}
+    path = write_study(tmp_path, data)
+    before = set(ids(path).values())
+    with open(fault_scenes / "scene_kit.py", "a") as f:
+        f.write("\n# an edit of a helper the scene imports\n")
+    after = set(ids(path).values())
+    assert len(before) == 3 and not before & after
+
+
+def test_augmented_plan_reuses_the_runs_of_its_base(tmp_path):
+    data = brazilian_study(plans=[{"name": "ff", "design": "full_factorial"},
+                                  {"name": "ccd", "design": "augment_ccd", "base": "ff", "alpha": "faced",
+                                   "center": 2}], replicates=2)
+    study = load_study(write_study(tmp_path, data))
+    result = plan(study)
+    assert result.plans == {"ff": 4, "ccd": 10}
+    assert result.jobs == (4 + 10) * 2
+    # the two centre points are one run per replicate; the 4 base points are shared
+    assert result.runs == (4 + 4 + 1) * 2
+    again = plan(study)  # idempotent
+    assert again.runs == result.runs
+    with Store(study.study_dir / "store.sqlite") as store:
+        assert store.counts()["pending"] == result.runs
+        kinds = [p["kind"] for p in store.plan_points("ccd")]
+    assert kinds.count("axial") == 4 and kinds.count("center") == 2
