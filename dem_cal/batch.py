@@ -78,9 +78,9 @@ def run(study: Study, plans: Iterable[str] | None = None, retry_failed: bool = F
         on_event: Event | None = None) -> BatchResult:
     """Run what the study's plans still miss; return counts.  Events: start, done, retry."""
     emit = on_event or (lambda kind, data: None)
+    t0 = time.perf_counter()
     plan(study)
     check_yade()
-    t0 = time.perf_counter()
     with StudyLock(study.study_dir, wait=wait), Store(study.study_dir / "store.sqlite") as store:
         store.reset_stale()
         wanted = store.runs_of(plans)

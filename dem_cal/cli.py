@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import json
 import sys
-import time
 from functools import wraps
 from pathlib import Path
 
@@ -68,8 +67,8 @@ def plan_cmd(study_file: Path, study_dir: Path | None) -> None:
                f"{res.runs} distinct runs; store: {st.study_dir / 'store.sqlite'}")
 
 
-def _progress_printer(total_hint: list):
-    state = {"bar": None, "t0": time.time()}
+def _progress_printer():
+    state = {"bar": None}
 
     def on_event(kind: str, data: dict) -> None:
         if kind == "start":
@@ -109,7 +108,7 @@ def run_cmd(study_file: Path, study_dir: Path | None, plans: tuple[str, ...], re
     unknown = [p for p in plans if p not in {x["name"] for x in st.plans}]
     if unknown:
         raise study_mod.StudyError(str(st.path), "plans", f"no plan named {unknown[0]!r}.")
-    on_event, close = _progress_printer([])
+    on_event, close = _progress_printer()
     try:
         res = batch.run(st, plans=list(plans) or None, retry_failed=retry_failed, wait=wait, on_event=on_event)
     finally:
@@ -130,7 +129,7 @@ def status_cmd(study_file: Path, study_dir: Path | None, as_json: bool) -> None:
     st = study_mod.load_study(study_file, study_dir)
     s = results.status(st)
     if as_json:
-        click.echo(json.dumps({"counts": s.counts, "runs": json.loads(s.table.to_json(orient="records"))}, indent=1))
+        click.echo(json.dumps({"counts": s.counts, "runs": json.loads(s.table.to_json(orient="records", double_precision=15))}, indent=1))
         return
     click.echo("  ".join(f"{k}: {v}" for k, v in s.counts.items()))
     if s.table.empty:

@@ -120,6 +120,7 @@ def plan(study: Study) -> PlanResult:
     """Write every plan of the study to its store (idempotent); return sizes and design properties."""
     planned = expand(study)
     with Store(study.study_dir / "store.sqlite") as store:
+        store.drop_plans_except([pp.name for pp in planned])
         for pp in planned:
             store.replace_plan(pp.name, pp.design.family, pp.design.factors, pp.design.info, pp.points, pp.jobs,
                                pp.runs)

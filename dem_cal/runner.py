@@ -14,6 +14,7 @@ port 9000 and an XML-RPC server on 21000 on all interfaces (YADE_NOTES).
 from __future__ import annotations
 
 import ctypes
+import glob
 import json
 import os
 import signal
@@ -42,20 +43,18 @@ def kill_all() -> int:
     return len(procs)
 
 
-def check_yade(python: str = YADE_PYTHON) -> str:
-    """Return YADE's version, or raise YadeNotFound with the fix."""
-    probe = ("import sys, glob; sys.path[:0] = sorted(glob.glob('/usr/lib/*/yade*/py'));"
-             "import yade.config; print(yade.config.version)")
-    try:
-        out = subprocess.run([python, "-c", probe], capture_output=True, text=True, timeout=120,
-                             env={**os.environ, "OMP_NUM_THREADS": "1"})
-    except (OSError, subprocess.TimeoutExpired) as exc:
-        raise YadeNotFound(f"cannot start YADE's Python {python!r}: {exc}. Install YADE: apt-get install -y yade") from None
-    if out.returncode != 0:
-        raise YadeNotFound(f"YADE's modules do not import in {python!r}. Install Debian's package: "
-                           f"apt-get install -y yade (not 'pip install yade', an unrelated package).\n"
-                           + out.stderr.strip()[-500:])
-    return out.stdout.strip().splitlines()[-1]
+def check_yade(python: str = YADE_PYTHON) -> Path:
+    """Return YADE's module folder, or raise YadeNotFound with the fix (instant: no YADE start-up)."""
+    folders = sorted(glob.glob("/usr/lib/*/yade*/py/yade/__init__.py"))
+    extra = os.environ.get("DEM_CAL_YADE_PY")
+    if extra:
+        folders.insert(0, os.path.join(extra, "yade", "__init__.py"))
+    if not (os.path.exists(python) and os.access(python, os.X_OK)):
+        raise YadeNotFound(f"YADE's Python {python!r} does not exist. Install Debian's package: apt-get install -y yade")
+    if not any(os.path.exists(f) for f in folders):
+        raise YadeNotFound("YADE's Python modules were not found (/usr/lib/*/yade*/py). Install Debian's package: "
+                           "apt-get install -y yade (not 'pip install yade', an unrelated package).")
+    return Path(next(f for f in folders if os.path.exists(f))).parent.parent
 
 
 def _die_with_parent() -> None:

@@ -99,6 +99,13 @@ class Store:
                 [(r["run_id"], r["scene"], r["scene_hash"], json.dumps(r["params"], sort_keys=True), r["seed"],
                   r["fidelity"]) for r in runs])
 
+    def drop_plans_except(self, keep: list[str]) -> None:
+        """Forget plans no longer in the study file (their runs stay, keyed by content)."""
+        marks = ",".join("?" * len(keep))
+        with self.transaction():
+            for table in ("plans", "points", "jobs"):
+                self.db.execute(f"DELETE FROM {table} WHERE plan NOT IN ({marks})", tuple(keep))
+
     # runs ------------------------------------------------------------------
     def run(self, run_id: str) -> dict | None:
         row = self.db.execute("SELECT * FROM runs WHERE run_id=?", (run_id,)).fetchone()
@@ -139,7 +146,7 @@ class Store:
             "SELECT j.plan, j.point, j.condition, j.replicate, j.run_id, p.kind, p.coded, p.natural, r.status, "
             "r.failure_class, r.reason, r.responses, r.wall_time_s, r.seed, r.attempts, r.params, r.diagnostics "
             "FROM jobs j JOIN points p ON p.plan=j.plan AND p.point=j.point JOIN runs r ON r.run_id=j.run_id "
-            "ORDER BY j.plan, j.point, j.condition, j.replicate").fetchall()
+            "JOIN plans pl ON pl.plan=j.plan ORDER BY pl.created, j.plan, j.point, j.condition, j.replicate").fetchall()
         out = []
         for r in rows:
             d = dict(r)

@@ -204,7 +204,9 @@ def cached_pack(key, build):
     """Load a SpherePack cached under a hash of ``key``, or build and cache it.
 
     The cache folder is ``$DEM_CAL_CACHE_DIR`` (dem-cal points it into the study
-    directory) or ``~/.cache/dem-cal``.  Returns ``(pack, was_cached)``.
+    directory) or ``~/.cache/dem-cal``.  Returns ``(pack, was_cached)``.  A new
+    pack is always read back from its file, so that a run gives the same result
+    whether the packing was cached or not (the file rounds the coordinates).
     """
     from yade import pack
 
@@ -213,17 +215,16 @@ def cached_pack(key, build):
     os.makedirs(folder, exist_ok=True)
     digest = hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()[:20]
     path = os.path.join(folder, digest + ".spheres")
-    if os.path.exists(path):
-        sp = pack.SpherePack()
-        sp.load(path)
-        return sp, True
-    sp = build()
-    tmp = path + ".tmp.%d" % os.getpid()
-    sp.save(tmp)
-    os.replace(tmp, path)
-    with open(os.path.join(folder, digest + ".json"), "w") as f:
-        json.dump(key, f, sort_keys=True)
-    return sp, False
+    cached = os.path.exists(path)
+    if not cached:
+        tmp = path + ".tmp.%d" % os.getpid()
+        build().save(tmp)
+        os.replace(tmp, path)
+        with open(os.path.join(folder, digest + ".json"), "w") as f:
+            json.dump(key, f, sort_keys=True)
+    sp = pack.SpherePack()
+    sp.load(path)
+    return sp, cached
 
 
 def main(simulate):

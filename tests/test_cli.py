@@ -1,0 +1,57 @@
+"""The CLI end to end on the fault-injection scene (fast; the physics is tested elsewhere)."""
+import json
+import subprocess
+
+import pandas as pd
+import pytest
+
+from conftest import DEM_CAL, requires_yade, write_study
+
+pytestmark = requires_yade
+
+COMMANDS = ["plan", "run", "status", "export", "all", "scenes", "try", "schema", "validate"]
+
+
+def cli(*args, env=None, cwd=None):
+    return subprocess.run([*DEM_CAL, *map(str, args)], capture_output=True, text=True, env=env, cwd=cwd)
+
+
+@pytest.mark.parametrize("command", COMMANDS)
+def test_every_command_has_help(command):
+    out = cli(command, "--help")
+    assert out.returncode == 0 and "Usage:" in out.stdout
+
+
+@pytest.fixture
+def env(fault_scenes):
+    import os
+
+    return {**os.environ, "DEM_CAL_SCENES_DIR": str(fault_scenes)}
+
+
+def test_try_prints_responses_as_json(env, tmp_path):
+    out = cli("try", "faulty", "--set", "x=3", "--json", "--workdir", tmp_path, env=env)
+    assert out.returncode == 0, out.stderr
+    assert json.loads(out.stdout)["responses"] == {"y": 9.0}
+    bad = cli("try", "faulty", "--set", "x=30", env=env)
+    assert bad.returncode == 2 and "allowed range [-10, 10]" in bad.stderr
+
+
+def test_all_then_status_and_export(env, tmp_path):
+    study = write_study(tmp_path, {
+        "name": "cli", "scene": "faulty", "factors": [{"name": "x", "low": -2.0, "high": 2.0, "unit": "m"}],
+        "conditions": [{"name": "ok"}, {"name": "broken", "mode": 6}],
+        "plans": [{"name": "lhs", "design": "latin_hypercube", "n": 3, "seed": 1}]})
+    out = cli("all", study, env=env)
+    assert out.returncode == 0, out.stderr
+    assert "3 ok, 3 failed" in out.stdout and "no_breakage" in out.stdout
+    frame = pd.read_csv(tmp_path / "studies" / "cli" / "results.csv")
+    ok = frame[frame.condition == "ok"]
+    assert (ok.y - ok.x ** 2).abs().max() < 1e-12
+    assert set(frame[frame.condition == "broken"].failure_class) == {"no_breakage"}
+    assert cli("export", study, "-o", tmp_path / "r.parquet", env=env).returncode == 0
+    parquet = pd.read_parquet(tmp_path / "r.parquet")
+    assert list(parquet.columns) == list(frame.columns) and len(parquet) == 6
+    status = json.loads(cli("status", "--json", study, env=env).stdout)
+    assert status["counts"] == {"pending": 0, "running": 0, "ok": 3, "failed": 3}
+    assert {r["coded_x"] for r in status["runs"]} == set(frame.coded_x)

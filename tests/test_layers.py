@@ -1,0 +1,30 @@
+"""Layers point one way: doe/ knows nothing of dem_cal; scenes import only YADE, numpy, stdlib and their helper."""
+import ast
+import sys
+from pathlib import Path
+
+from conftest import ROOT
+
+
+def imports(path: Path) -> set[str]:
+    tree = ast.parse(path.read_text())
+    names = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            names |= {a.name.split(".")[0] for a in node.names}
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            names.add(node.module.split(".")[0])
+    return names
+
+
+def test_numerical_packages_do_not_import_dem_cal():
+    for package in ("doe", "surrogates", "optim"):
+        for path in (ROOT / package).rglob("*.py"):
+            assert "dem_cal" not in imports(path), path
+
+
+def test_scenes_import_only_yade_numpy_stdlib_and_their_helper():
+    allowed = {"yade", "numpy", "scene_kit", "__main__"} | set(sys.stdlib_module_names)
+    for path in (ROOT / "yade_scenes").glob("*.py"):
+        extra = imports(path) - allowed
+        assert not extra, (path.name, extra)
