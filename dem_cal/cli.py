@@ -129,7 +129,8 @@ def status_cmd(study_file: Path, study_dir: Path | None, as_json: bool) -> None:
     st = study_mod.load_study(study_file, study_dir)
     s = results.status(st)
     if as_json:
-        click.echo(json.dumps({"counts": s.counts, "runs": json.loads(s.table.to_json(orient="records", double_precision=15))}, indent=1))
+        runs = s.table.astype(object).where(s.table.notna(), None).to_dict(orient="records")
+        click.echo(json.dumps({"counts": s.counts, "runs": runs}, indent=1, default=lambda v: v.item()))
         return
     click.echo("  ".join(f"{k}: {v}" for k, v in s.counts.items()))
     if s.table.empty:
