@@ -1,1 +1,4 @@
-"""Polynomial and Kriging response surfaces over coded factors (pure numerics, no I/O)."""
+"""Response surfaces over coded factors (pure numerics, no I/O): scikit-learn estimators."""
+from surrogates.polynomial import PolynomialSurface, design_matrix, parse_terms, standard_terms
+
+__all__ = ["PolynomialSurface", "design_matrix", "parse_terms", "standard_terms"]

@@ -1,0 +1,167 @@
+"""Polynomial response surfaces in coded units, as a scikit-learn estimator.
+
+``PolynomialSurface(terms=...)`` builds its model terms (``linear``,
+``interaction``, ``quadratic`` or an explicit list such as ``["a", "b",
+"a*b", "a^2"]``), fits them by least squares (scikit-learn's
+``LinearRegression``), and keeps the numbers a response-surface user judges a
+model by: coefficients with standard errors and p-values, R^2, adjusted R^2,
+predicted R^2 (Q^2 from PRESS, through the hat matrix), RMSE, and prediction
+intervals.  ``selection="backward"`` drops terms by p-value, keeping the
+hierarchy (a term stays while a higher term containing it stays).
+"""
+from __future__ import annotations
+
+from itertools import combinations
+from typing import Sequence
+
+import numpy as np
+from scipy import stats
+from sklearn.base import BaseEstimator, RegressorMixin
+from sklearn.linear_model import LinearRegression
+from sklearn.utils.validation import check_is_fitted, check_X_y, validate_data
+
+Term = tuple[int, ...]  # factor indices, repeated for powers: (0, 0) is a^2, (0, 1) is a*b, () the intercept
+
+_TERM_SETS = ("linear", "interaction", "quadratic")
+
+
+def standard_terms(n_factors: int, kind: str) -> list[Term]:
+    """Intercept plus the terms of a standard model of ``n_factors`` factors."""
+    if kind not in _TERM_SETS:
+        raise ValueError(f"The 'terms' parameter of PolynomialSurface must be one of {_TERM_SETS} or a list "
+                         f"of term strings. Got {kind!r} instead.")
+    terms: list[Term] = [()] + [(i,) for i in range(n_factors)]
+    if kind in ("interaction", "quadratic"):
+        terms += list(combinations(range(n_factors), 2))
+    if kind == "quadratic":
+        terms += [(i, i) for i in range(n_factors)]
+    return terms
+
+
+def parse_terms(specs: Sequence[str], names: Sequence[str]) -> list[Term]:
+    """``["a", "a*b", "b^2"]`` -> terms over ``names`` (the intercept is always included)."""
+    index = {n: i for i, n in enumerate(names)}
+    terms: list[Term] = [()]
+    for spec in specs:
+        factors: list[int] = []
+        for part in spec.replace(" ", "").split("*"):
+            name, _, power = part.partition("^")
+            if name not in index:
+                raise ValueError(f"Term {spec!r} names {name!r}, which is not a factor. Factors: {list(names)}.")
+            factors += [index[name]] * (int(power) if power else 1)
+        term = tuple(sorted(factors))
+        if term not in terms:
+            terms.append(term)
+    return terms
+
+
+def term_name(term: Term, names: Sequence[str]) -> str:
+    if not term:
+        return "1"
+    out = []
+    for i in sorted(set(term)):
+        power = term.count(i)
+        out.append(names[i] + (f"^{power}" if power > 1 else ""))
+    return "*".join(out)
+
+
+def design_matrix(X: np.ndarray, terms: Sequence[Term]) -> np.ndarray:
+    X = np.asarray(X, float)
+    return np.column_stack([np.prod(X[:, list(t)], axis=1) if t else np.ones(len(X)) for t in terms])
+
+
+def _contains(big: Term, small: Term) -> bool:
+    rest = list(big)
+    for i in small:
+        if i not in rest:
+            return False
+        rest.remove(i)
+    return True
+
+
+class PolynomialSurface(RegressorMixin, BaseEstimator):
+    """Least-squares polynomial in coded factors with the statistics of response-surface methodology."""
+
+    def __init__(self, terms: str | Sequence[str] = "quadratic", factor_names: Sequence[str] | None = None,
+                 selection: str | None = None, alpha_to_remove: float = 0.05):
+        self.terms = terms
+        self.factor_names = factor_names
+        self.selection = selection
+        self.alpha_to_remove = alpha_to_remove
+
+    def _names(self, n: int) -> list[str]:
+        names = list(self.factor_names) if self.factor_names is not None else [f"x{i}" for i in range(n)]
+        if len(names) != n:
+            raise ValueError(f"factor_names has {len(names)} names for {n} columns of X.")
+        return names
+
+    def fit(self, X, y) -> "PolynomialSurface":
+        if self.selection not in (None, "backward"):
+            raise ValueError(f"The 'selection' parameter of PolynomialSurface must be None or 'backward'. "
+                             f"Got {self.selection!r} instead.")
+        if not 0 < self.alpha_to_remove < 1:
+            raise ValueError(f"The 'alpha_to_remove' parameter must be in (0, 1). Got {self.alpha_to_remove!r}.")
+        X, y = check_X_y(X, y, y_numeric=True)
+        self.n_features_in_ = X.shape[1]
+        names = self._names(X.shape[1])
+        terms = (standard_terms(X.shape[1], self.terms) if isinstance(self.terms, str)
+                 else parse_terms(self.terms, names))
+        self._fit_terms(X, y, terms)
+        while self.selection == "backward":
+            removable = [k for k, t in enumerate(self.terms_) if t and not any(
+                o != t and _contains(o, t) for o in self.terms_)]
+            if not removable:
+                break
+            worst = max(removable, key=lambda k: self.p_values_[k])
+            if not self.p_values_[worst] > self.alpha_to_remove:
+                break
+            self._fit_terms(X, y, [t for k, t in enumerate(self.terms_) if k != worst])
+        self.term_names_ = [term_name(t, names) for t in self.terms_]
+        return self
+
+    def _fit_terms(self, X: np.ndarray, y: np.ndarray, terms: list[Term]) -> None:
+        A = design_matrix(X, terms)
+        n, p = A.shape
+        if n < p:
+            raise ValueError(f"{p} model terms need at least {p} runs. Got {n}: choose fewer terms or augment "
+                             f"the design.")
+        model = LinearRegression(fit_intercept=False).fit(A, y)
+        resid = y - model.predict(A)
+        dof = n - p
+        sse = float(resid @ resid)
+        sst = float(((y - y.mean()) ** 2).sum())
+        xtx_inv = np.linalg.pinv(A.T @ A)
+        leverage = np.einsum("ij,jk,ik->i", A, xtx_inv, A)
+        sigma2 = sse / dof if dof > 0 else np.nan
+        with np.errstate(divide="ignore", invalid="ignore"):
+            press_resid = resid / (1.0 - leverage)
+            stderr = np.sqrt(np.diag(xtx_inv) * sigma2)
+            t = model.coef_ / stderr
+        press = float(press_resid @ press_resid) if np.all(leverage < 1 - 1e-10) else np.inf
+        self.terms_ = list(terms)
+        self.coef_ = model.coef_
+        self.stderr_ = stderr
+        self.p_values_ = 2 * stats.t.sf(np.abs(t), dof) if dof > 0 else np.full(p, np.nan)
+        self.dof_resid_ = dof
+        self.sigma_ = float(np.sqrt(sigma2)) if dof > 0 else np.nan
+        self.r2_ = 1 - sse / sst if sst > 0 else np.nan
+        self.adj_r2_ = 1 - (sse / dof) / (sst / (n - 1)) if dof > 0 and sst > 0 else np.nan
+        self.q2_ = 1 - press / sst if sst > 0 else np.nan
+        self.rmse_ = float(np.sqrt(sse / n))
+        self.press_ = press
+        self._xtx_inv = xtx_inv
+
+    def predict(self, X) -> np.ndarray:
+        check_is_fitted(self, "coef_")
+        X = validate_data(self, X, reset=False)
+        return design_matrix(X, self.terms_) @ self.coef_
+
+    def predict_interval(self, X, level: float = 0.95) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Prediction and the ``level`` prediction interval of a new observation: (mean, low, high)."""
+        check_is_fitted(self, "coef_")
+        X = validate_data(self, X, reset=False)
+        A = design_matrix(X, self.terms_)
+        mean = A @ self.coef_
+        var = self.sigma_ ** 2 * (1.0 + np.einsum("ij,jk,ik->i", A, self._xtx_inv, A))
+        half = stats.t.ppf(1 - (1 - level) / 2, self.dof_resid_) * np.sqrt(var)
+        return mean, mean - half, mean + half

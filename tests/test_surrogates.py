@@ -1,0 +1,75 @@
+"""Polynomial surfaces: exact recovery, honest intervals, low Q^2 when overfitted, clear errors."""
+import numpy as np
+import pytest
+from sklearn.base import clone
+
+import doe
+from surrogates import PolynomialSurface
+
+
+def ccd(k=3):
+    return doe.central_composite([f"x{i}" for i in range(k)], alpha="rotatable", center=4).coded
+
+
+def truth(x):
+    return 2.0 + 1.5 * x[:, 0] - 0.7 * x[:, 1] + 0.4 * x[:, 0] * x[:, 2] - 0.9 * x[:, 1] ** 2
+
+
+def test_recovers_a_known_quadratic_exactly_without_noise():
+    x = ccd()
+    model = PolynomialSurface("quadratic", factor_names=["a", "b", "c"]).fit(x, truth(x))
+    coef = dict(zip(model.term_names_, model.coef_))
+    assert coef["1"] == pytest.approx(2.0) and coef["a"] == pytest.approx(1.5)
+    assert coef["a*c"] == pytest.approx(0.4) and coef["b^2"] == pytest.approx(-0.9)
+    assert coef["c^2"] == pytest.approx(0.0, abs=1e-10)
+    assert model.r2_ == pytest.approx(1.0) and model.q2_ == pytest.approx(1.0)
+
+
+def test_prediction_intervals_cover_noisy_truth():
+    rng = np.random.default_rng(1)
+    x = np.vstack([ccd()] * 3)
+    model = PolynomialSurface("quadratic").fit(x, truth(x) + rng.normal(0, 0.1, len(x)))
+    new = doe.latin_hypercube(["a", "b", "c"], 200, seed=2).coded
+    obs = truth(new) + rng.normal(0, 0.1, len(new))
+    _, lo, hi = model.predict_interval(new, level=0.95)
+    coverage = np.mean((obs >= lo) & (obs <= hi))
+    assert 0.9 <= coverage <= 0.99
+    assert model.sigma_ == pytest.approx(0.1, rel=0.3)
+
+
+def test_q2_exposes_an_overfitted_model():
+    rng = np.random.default_rng(3)
+    x = doe.latin_hypercube(["a", "b", "c"], 11, seed=3).coded
+    y = x[:, 0] + rng.normal(0, 0.5, len(x))
+    over = PolynomialSurface("quadratic").fit(x, y)  # 10 terms on 11 runs
+    plain = PolynomialSurface("linear").fit(x, y)
+    assert over.r2_ > 0.7 and over.r2_ > plain.r2_  # the fit looks better...
+    assert over.q2_ < 0.0 and over.q2_ < plain.q2_  # ...and predicts worse than the mean
+
+
+def test_backward_selection_keeps_the_true_terms_and_the_hierarchy():
+    rng = np.random.default_rng(4)
+    x = np.vstack([ccd()] * 2)
+    model = PolynomialSurface("quadratic", factor_names=["a", "b", "c"], selection="backward").fit(
+        x, truth(x) + rng.normal(0, 0.05, len(x)))
+    assert {"a", "b", "c", "a*c", "b^2"} <= set(model.term_names_)  # c stays: a*c holds it
+    assert "c^2" not in model.term_names_ and "a*b" not in model.term_names_
+
+
+def test_user_terms_and_estimator_api():
+    x = ccd(2)
+    model = PolynomialSurface(["a", "b", "a*b"], factor_names=["a", "b"]).fit(x, 1 + x[:, 0] * x[:, 1])
+    assert model.term_names_ == ["1", "a", "b", "a*b"]
+    assert clone(model).get_params()["terms"] == ["a", "b", "a*b"]
+    np.testing.assert_allclose(model.predict([[1.0, 1.0]]), [2.0])
+
+
+@pytest.mark.parametrize("kwargs,X,words", [
+    ({"terms": "cubic"}, ccd(2), "'terms' parameter of PolynomialSurface must be one of"),
+    ({"terms": ["a", "z"], "factor_names": ["a", "b"]}, ccd(2), "'z', which is not a factor"),
+    ({"selection": "forward"}, ccd(2), "'selection' parameter"),
+    ({"terms": "quadratic"}, ccd(3)[:5], "need at least 10 runs"),
+])
+def test_bad_parameters_say_what_and_how(kwargs, X, words):
+    with pytest.raises(ValueError, match=words):
+        PolynomialSurface(**kwargs).fit(X, np.arange(len(X), dtype=float))
