@@ -238,10 +238,10 @@ def schema_cmd(output: Path | None) -> None:
         click.echo(text, nl=False)
 
 
-@main.command("validate")
+@main.command("check")
 @study_arg
 @_reported
-def validate_cmd(study_file: Path) -> None:
+def check_cmd(study_file: Path) -> None:
     """Check STUDY_FILE against the schema and the scene; write nothing."""
     st = study_mod.load_study(study_file)
     planned = planning.expand(st)

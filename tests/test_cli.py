@@ -9,7 +9,7 @@ from conftest import DEM_CAL, requires_yade, write_study
 
 pytestmark = requires_yade
 
-COMMANDS = ["plan", "run", "status", "export", "all", "scenes", "try", "schema", "validate"]
+COMMANDS = ["plan", "run", "status", "export", "all", "scenes", "try", "schema", "check"]
 
 
 def cli(*args, env=None, cwd=None):
