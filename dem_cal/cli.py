@@ -13,7 +13,7 @@ from pathlib import Path
 
 import click
 
-from dem_cal import batch, planning, results, study as study_mod, trying
+from dem_cal import analysis, batch, calibration, planning, report as report_mod, results, study as study_mod, trying
 from dem_cal.errors import DemCalError
 from dem_cal.scenes import available_scenes, load_scene
 
@@ -156,24 +156,105 @@ def export_cmd(study_file: Path, study_dir: Path | None, output: Path, fmt: str 
     click.echo(f"wrote {path}")
 
 
+@main.command("screen")
+@study_arg
+@study_dir_opt
+@_reported
+def screen_cmd(study_file: Path, study_dir: Path | None) -> None:
+    """Main effects and active factors per response from the screening plan."""
+    st = study_mod.load_study(study_file, study_dir)
+    res = analysis.screen(st)
+    for response, r in res["responses"].items():
+        methods = {c["method"] for c in r["conditions"].values()}
+        click.echo(f"{response:28s} active: {', '.join(r['active']) or '-'}  ({'/'.join(sorted(methods))})")
+    click.echo(f"active factors (union): {', '.join(res['active_union']) or '-'}")
+
+
+@main.command("fit")
+@study_arg
+@study_dir_opt
+@_reported
+def fit_cmd(study_file: Path, study_dir: Path | None) -> None:
+    """Fit one surrogate per response and condition, with its quality numbers."""
+    st = study_mod.load_study(study_file, study_dir)
+    res = analysis.fit(st)
+    for key, m in res["models"].items():
+        click.echo(f"{key:40s} runs {m['runs']:3d}  R2 {m.get('r2', float('nan')):7.3f}  "
+                   f"Q2 {m.get('q2', float('nan')):7.3f}  Kriging Q2 {m.get('kriging_q2', float('nan')):7.3f}")
+
+
+@main.command("calibrate")
+@study_arg
+@study_dir_opt
+@_reported
+def calibrate_cmd(study_file: Path, study_dir: Path | None) -> None:
+    """Pareto sets of the calibration errors on the surrogates, and the picked points."""
+    st = study_mod.load_study(study_file, study_dir)
+    res = calibration.calibrate(st)
+    for name, pick in res["picks"].items():
+        values = ", ".join(f"{k}={v:.4g}" for k, v in pick["natural"].items())
+        click.echo(f"{name:7s} f1={pick['f1']:.4f}  {values}")
+
+
+@main.command("validate")
+@study_arg
+@study_dir_opt
+@_reported
+def validate_cmd(study_file: Path, study_dir: Path | None) -> None:
+    """Run YADE at the picked points (with replicates) and check pragmatic congruence."""
+    st = study_mod.load_study(study_file, study_dir)
+    on_event, close = _progress_printer()
+    try:
+        res = calibration.validate(st, on_event=on_event)
+    finally:
+        close()
+    for name, r in res["points"].items():
+        click.echo(f"{name}: {'congruent' if r['congruent'] else 'NOT congruent'}")
+        for key, c in r["checks"].items():
+            click.echo(f"  {key:40s} lab {c['y_ref']:.4g} +- {c['delta']:.3g}  YADE {c['y_sim_mean']:.4g}  "
+                       f"surrogate {c['predicted']:.4g}")
+
+
+@main.command("report")
+@study_arg
+@study_dir_opt
+@_reported
+def report_cmd(study_file: Path, study_dir: Path | None) -> None:
+    """Write the HTML report (figures embedded) of STUDY_FILE."""
+    st = study_mod.load_study(study_file, study_dir)
+    click.echo(f"wrote {report_mod.report(st)}")
+
+
 @main.command("all")
 @study_arg
 @study_dir_opt
-@click.option("-o", "--output", type=click.Path(dir_okay=False, path_type=Path), default=None,
-              help="Export file (default: <study_dir>/results.csv).")
 @click.pass_context
-def all_cmd(ctx: click.Context, study_file: Path, study_dir: Path | None, output: Path | None) -> None:
-    """plan, run and export STUDY_FILE in one go."""
-    ctx.invoke(plan_cmd, study_file=study_file, study_dir=study_dir)
-    try:
-        ctx.invoke(run_cmd, study_file=study_file, study_dir=study_dir, plans=(), retry_failed=False, wait=False)
-    except SystemExit as exc:
-        if exc.code not in (0, None, EXIT_RUNS_FAILED):
-            raise
+def all_cmd(ctx: click.Context, study_file: Path, study_dir: Path | None) -> None:
+    """Every stage in order (plan, run, screen, run the plans that need it, fit, calibrate, validate, report).
+
+    Each stage resumes from the store, so rerunning `all` after a stop redoes nothing finished.
+    """
     st = study_mod.load_study(study_file, study_dir)
-    ctx.invoke(export_cmd, study_file=study_file, study_dir=study_dir,
-               output=output or st.study_dir / "results.csv", fmt=None)
-    ctx.invoke(status_cmd, study_file=study_file, study_dir=study_dir, as_json=False)
+
+    def stage(cmd, **kw):
+        try:
+            ctx.invoke(cmd, study_file=study_file, study_dir=study_dir, **kw)
+        except SystemExit as exc:
+            if exc.code not in (0, None, EXIT_RUNS_FAILED):
+                raise
+
+    stage(plan_cmd)
+    stage(run_cmd, plans=(), retry_failed=False, wait=False)
+    if any(p["design"] in study_mod.TWO_LEVEL_DESIGNS for p in st.plans):
+        stage(screen_cmd)
+        if any(p.get("factors_from") for p in st.plans):
+            stage(run_cmd, plans=(), retry_failed=False, wait=False)
+    stage(export_cmd, output=st.study_dir / "results.csv", fmt=None)
+    stage(fit_cmd)
+    if st.targets:
+        stage(calibrate_cmd)
+        stage(validate_cmd)
+    stage(report_cmd)
 
 
 @main.command("scenes")
@@ -245,7 +326,9 @@ def check_cmd(study_file: Path) -> None:
     """Check STUDY_FILE against the schema and the scene; write nothing."""
     st = study_mod.load_study(study_file)
     planned = planning.expand(st)
-    click.echo(f"{st.path}: valid ({len(planned)} plans, {sum(len(p.jobs) for p in planned)} jobs)")
+    later = [p["name"] for p in st.plans if p.get("factors_from")]
+    click.echo(f"{st.path}: valid ({len(planned)} plans, {sum(len(p.jobs) for p in planned)} jobs"
+               + (f"; planned after screening: {', '.join(later)}" if later else "") + ")")
 
 
 if __name__ == "__main__":

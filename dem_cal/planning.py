@@ -62,18 +62,52 @@ class PlannedPlan:
     runs: list[dict]
 
 
-def expand(study: Study) -> list[PlannedPlan]:
-    """Every plan of the study as points, jobs and run specs, validated, nothing written."""
+def run_spec(study: Study, values: dict, condition, replicate: int, scene_hash: str) -> dict:
+    """The run of a job: scene defaults < fidelity < fixed < condition < factor values."""
+    params = {**study.scene.defaults(study.fidelity), **study.fixed, **condition.values, **values}
+    seed = study.seed + replicate
+    rid = run_id(study.scene.name, scene_hash, params, seed, study.fidelity)
+    return {"run_id": rid, "scene": study.scene.name, "scene_hash": scene_hash, "params": params, "seed": seed,
+            "fidelity": study.fidelity}
+
+
+def natural_values(study: Study, coded_full: np.ndarray) -> list[dict]:
+    """Rows of coded values over all study factors -> natural values (ints rounded)."""
+    space = factor_space(study)
+    out = []
+    for row in doe.to_natural(space, np.atleast_2d(coded_full)):
+        values = {}
+        for name, value in zip(space.names, row):
+            param = study.scene.parameters[name]
+            values[name] = int(round(value)) if param.kind == "int" else float(value)
+        out.append(values)
+    return out
+
+
+def factor_space(study: Study) -> doe.FactorSpace:
+    return doe.FactorSpace.from_lists([f.name for f in study.factors], [f.low for f in study.factors],
+                                      [f.high for f in study.factors], [f.log for f in study.factors])
+
+
+def expand(study: Study, active: list[str] | None = None) -> list[PlannedPlan]:
+    """Every plan of the study as points, jobs and run specs, validated, nothing written.
+
+    A plan with ``factors_from: screen`` takes ``active`` (the screening result); without one
+    it is left out until ``dem-cal screen`` has run.
+    """
     source = str(study.path)
-    space = doe.FactorSpace.from_lists([f.name for f in study.factors], [f.low for f in study.factors],
-                                       [f.high for f in study.factors], [f.log for f in study.factors])
+    space = factor_space(study)
     scene = study.scene
     scene_hash = scene.code_hash()
-    base_params = scene.defaults(study.fidelity)
-    base_params.update(study.fixed)
     designs: dict[str, doe.Design] = {}
     out = []
     for i, spec in enumerate(study.plans):
+        if spec.get("factors_from"):
+            if active is None:
+                continue
+            spec = {**spec, "factors": [f.name for f in study.factors if f.name in active]}
+            if not spec["factors"]:
+                continue
         try:
             design = build_design(spec, designs)
         except ValueError as exc:
@@ -82,28 +116,22 @@ def expand(study: Study) -> list[PlannedPlan]:
         columns = [space.names.index(n) for n in design.factors]
         full = np.zeros((design.n_runs, len(space.names)))
         full[:, columns] = design.coded
-        natural = doe.to_natural(space, full)
         points, jobs, runs = [], [], {}
-        for p, (kind, coded_row, nat_row) in enumerate(zip(design.point_kind, full, natural)):
-            values = {}
-            for name, value in zip(space.names, nat_row):
+        for p, (kind, coded_row, values) in enumerate(zip(design.point_kind, full, natural_values(study, full))):
+            for name, value in values.items():
                 param = scene.parameters[name]
                 if not param.minimum <= value <= param.maximum:
                     raise StudyError(source, f"plans[{i}]", f"{kind} point {p} of plan {spec['name']!r} puts "
                                      f"{name!r} at {value:.6g} {param.unit}, outside the scene's allowed range "
                                      f"[{param.minimum:g}, {param.maximum:g}]. Use face: inscribed or faced, or "
                                      f"narrow the factor's bounds.")
-                values[name] = int(round(value)) if param.kind == "int" else float(value)
             points.append({"point": p, "kind": kind, "coded": dict(zip(space.names, coded_row.tolist())),
                            "natural": values})
             for condition in study.conditions:
                 for rep in range(study.replicates):
-                    params = {**base_params, **condition.values, **values}
-                    seed = study.seed + rep
-                    rid = run_id(scene.name, scene_hash, params, seed, study.fidelity)
-                    jobs.append((p, condition.name, rep, rid))
-                    runs[rid] = {"run_id": rid, "scene": scene.name, "scene_hash": scene_hash, "params": params,
-                                 "seed": seed, "fidelity": study.fidelity}
+                    spec_run = run_spec(study, values, condition, rep, scene_hash)
+                    jobs.append((p, condition.name, rep, spec_run["run_id"]))
+                    runs[spec_run["run_id"]] = spec_run
         out.append(PlannedPlan(spec["name"], design, points, jobs, list(runs.values())))
     return out
 
@@ -118,8 +146,13 @@ class PlanResult:
 
 def plan(study: Study) -> PlanResult:
     """Write every plan of the study to its store (idempotent); return sizes and design properties."""
-    planned = expand(study)
-    with Store(study.study_dir / "store.sqlite") as store:
+    store_path = study.study_dir / "store.sqlite"
+    screen = None
+    if store_path.exists():
+        with Store(store_path) as store:
+            screen = store.analysis("screen")
+    planned = expand(study, active=screen["active_union"] if screen else None)  # validates before writing
+    with Store(store_path) as store:
         store.drop_plans_except([pp.name for pp in planned])
         for pp in planned:
             store.replace_plan(pp.name, pp.design.family, pp.design.factors, pp.design.info, pp.points, pp.jobs,

@@ -29,6 +29,7 @@ CREATE TABLE IF NOT EXISTS runs (
     seed INTEGER NOT NULL, fidelity TEXT NOT NULL, status TEXT NOT NULL DEFAULT 'pending',
     failure_class TEXT, reason TEXT, responses TEXT, diagnostics TEXT, attempts INTEGER NOT NULL DEFAULT 0,
     wall_time_s REAL, threads INTEGER, yade_version TEXT, started REAL, finished REAL, log_tail TEXT);
+CREATE TABLE IF NOT EXISTS analyses (stage TEXT PRIMARY KEY, data TEXT NOT NULL, created REAL NOT NULL);
 """
 
 RUN_STATES = ("pending", "running", "ok", "failed")
@@ -100,11 +101,24 @@ class Store:
                   r["fidelity"]) for r in runs])
 
     def drop_plans_except(self, keep: list[str]) -> None:
-        """Forget plans no longer in the study file (their runs stay, keyed by content)."""
+        """Forget plans no longer in the study file (their runs stay, keyed by content).
+
+        Plans named ``@...`` belong to a stage (verification runs), not to the study file.
+        """
         marks = ",".join("?" * len(keep))
         with self.transaction():
             for table in ("plans", "points", "jobs"):
-                self.db.execute(f"DELETE FROM {table} WHERE plan NOT IN ({marks})", tuple(keep))
+                self.db.execute(f"DELETE FROM {table} WHERE plan NOT IN ({marks}) AND plan NOT LIKE '@%'", tuple(keep))
+
+    # analyses (results of the stages after run) ----------------------------
+    def save_analysis(self, stage: str, data: dict) -> None:
+        with self.transaction():
+            self.db.execute("INSERT OR REPLACE INTO analyses VALUES (?,?,?)",
+                            (stage, json.dumps(data, default=_jsonable), time.time()))
+
+    def analysis(self, stage: str) -> dict | None:
+        row = self.db.execute("SELECT data FROM analyses WHERE stage=?", (stage,)).fetchone()
+        return json.loads(row[0]) if row else None
 
     # runs ------------------------------------------------------------------
     def run(self, run_id: str) -> dict | None:
@@ -161,6 +175,13 @@ class Store:
         counts = {s: 0 for s in RUN_STATES}
         counts.update({r[0]: r[1] for r in rows})
         return counts
+
+
+def _jsonable(value: Any) -> Any:
+    """numpy scalars and arrays as plain JSON."""
+    if hasattr(value, "tolist"):
+        return value.tolist()
+    raise TypeError(f"not JSON serialisable: {type(value).__name__}")
 
 
 def _run_row(row: sqlite3.Row) -> dict:

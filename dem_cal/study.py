@@ -92,6 +92,8 @@ STUDY_SCHEMA: dict[str, Any] = {
                     "seed": {"type": "integer", "minimum": 0},
                     "optimization": {"enum": ["random-cd", "lloyd", None]},
                     "base": {"type": "string", "description": "the plan this one augments"},
+                    "factors_from": {"enum": ["screen"],
+                                     "description": "take the active factors of `dem-cal screen` (planned after it)"},
                 },
             },
         },
@@ -107,6 +109,46 @@ STUDY_SCHEMA: dict[str, Any] = {
                 "timeout_s": {"type": "number", "exclusiveMinimum": 0, "default": 3600},
                 "retries": {"type": "integer", "minimum": 0, "default": 1,
                             "description": "extra attempts after a crash or a timeout"},
+            },
+        },
+        "screening": {
+            "type": "object", "additionalProperties": False,
+            "properties": {
+                "plan": {"type": "string", "description": "the two-level plan to analyse (default: the first)"},
+                "level": {"type": "number", "exclusiveMinimum": 0.5, "exclusiveMaximum": 1, "default": 0.95},
+            },
+        },
+        "surrogate": {
+            "type": "object", "additionalProperties": False,
+            "properties": {
+                "kind": {"enum": ["polynomial", "kriging"], "default": "polynomial"},
+                "terms": {"oneOf": [{"enum": ["screening", "linear", "interaction", "quadratic"]},
+                                    {"type": "array", "items": {"type": "string"}, "minItems": 1}],
+                          "default": "screening"},
+                "selection": {"enum": ["backward", None], "default": "backward"},
+                "q2_threshold": {"type": "number", "maximum": 1, "default": 0.5},
+                "folds": {"type": "integer", "minimum": 2, "default": 5},
+            },
+        },
+        "calibration": {
+            "type": "object", "additionalProperties": False,
+            "properties": {
+                "weights": {"type": "integer", "minimum": 2, "default": 21,
+                            "description": "weight vectors in the weighted-sum sweep"},
+                "nsga2": {"type": "object", "additionalProperties": False,
+                          "properties": {"pop_size": _posint, "generations": _posint, "seed": {"type": "integer"}}},
+                "second_objective": {
+                    "type": "object", "additionalProperties": False, "required": ["w2"],
+                    "description": "f2 = w2 * wall_time_s / max(wall_time_s) + (1 - w2) * broken_bond_fraction",
+                    "properties": {"w2": {"type": "array", "items": {"type": "number", "minimum": 0, "maximum": 1},
+                                          "minItems": 1}},
+                },
+                "constraints": {"type": "array", "items": {
+                    "type": "object", "required": ["response", "max"], "additionalProperties": False,
+                    "properties": {"response": {"type": "string"}, "max": _number}}},
+                "verify": {"type": "array", "items": {"enum": ["min_f1", "knee", "utopia"]}, "minItems": 1,
+                           "default": ["min_f1"]},
+                "replicates": {"type": "integer", "minimum": 1, "default": 2},
             },
         },
         "targets": {
@@ -178,6 +220,9 @@ class Study:
     executor: dict
     targets: list[Target]
     study_dir: Path
+    screening: dict = field(default_factory=dict)
+    surrogate: dict = field(default_factory=dict)
+    calibration: dict = field(default_factory=dict)
     raw: dict = field(repr=False, default_factory=dict)
 
     def factor(self, name: str) -> Factor:
@@ -308,11 +353,36 @@ def load_study(path: str | os.PathLike, study_dir: str | os.PathLike | None = No
     executor = _check_executor(data.get("executor") or {})
     targets = [_load_target(source, path.parent, i, t, responses, conditions) for i, t in
                enumerate(data.get("targets") or [])]
+    screening = {"plan": None, "level": 0.95, **(data.get("screening") or {})}
+    two_level = [p["name"] for p in plans if p["design"] in TWO_LEVEL_DESIGNS]
+    if screening["plan"] is not None and screening["plan"] not in two_level:
+        raise StudyError(source, "screening.plan", f"must name a two-level plan. Two-level plans: {two_level}.")
+    surrogate = {"kind": "polynomial", "terms": "screening", "selection": "backward", "q2_threshold": 0.5,
+                 "folds": 5, **(data.get("surrogate") or {})}
+    calibration = _check_calibration(source, data.get("calibration") or {}, responses, scene)
     if study_dir is None:
         study_dir = path.parent / data.get("study_dir", f"studies/{data['name']}")
     return Study(path, data["name"], scene, fidelity, fixed, factors, conditions, list(responses), plans,
                  int(data.get("replicates", 1)), int(data.get("seed", 0)), executor, targets,
-                 Path(study_dir).resolve(), data)
+                 Path(study_dir).resolve(), screening, surrogate, calibration, data)
+
+
+TWO_LEVEL_DESIGNS = ("plackett_burman", "fractional_factorial", "full_factorial", "foldover")
+
+
+def _check_calibration(source: str, cal: dict, responses: list[str], scene: SceneDeclaration) -> dict:
+    out = {"weights": 21, "nsga2": {"pop_size": 40, "generations": 60, "seed": 0}, "second_objective": None,
+           "constraints": [], "verify": ["min_f1"], "replicates": 2, **cal}
+    out["nsga2"] = {"pop_size": 40, "generations": 60, "seed": 0, **(cal.get("nsga2") or {})}
+    usable = set(responses) | {"wall_time_s"}
+    for i, c in enumerate(out["constraints"]):
+        if c["response"] not in usable:
+            raise StudyError(source, f"calibration.constraints[{i}].response", f"{c['response']!r} must be one of "
+                             f"the study's responses or wall_time_s: {sorted(usable)}.")
+    if out["second_objective"] and "broken_bond_fraction" not in responses:
+        raise StudyError(source, "calibration.second_objective", "f2 uses broken_bond_fraction: add it to "
+                         "'responses'.")
+    return out
 
 
 def _check_plans(source: str, plans: list[dict], factor_names: list[str]) -> list[dict]:
@@ -323,10 +393,12 @@ def _check_plans(source: str, plans: list[dict], factor_names: list[str]) -> lis
         if plan["name"] in seen:
             raise StudyError(source, key + ".name", f"plan name {plan['name']!r} is used twice.")
         design = plan["design"]
-        extra = set(plan) - {"name", "design", "factors"} - DESIGN_OPTIONS[design]
+        extra = set(plan) - {"name", "design", "factors", "factors_from"} - DESIGN_OPTIONS[design]
         if extra:
             raise StudyError(source, f"{key}.{sorted(extra)[0]}", f"design {design!r} takes only "
                              f"{sorted(DESIGN_OPTIONS[design]) or 'no options'}.")
+        if plan.get("factors_from") and "factors" in plan:
+            raise StudyError(source, key, "give either 'factors' or 'factors_from', not both.")
         for j, name in enumerate(plan.get("factors", [])):
             if name not in factor_names:
                 raise StudyError(source, f"{key}.factors[{j}]", f"{name!r} is not a factor of this study. "
@@ -338,15 +410,17 @@ def _check_plans(source: str, plans: list[dict], factor_names: list[str]) -> lis
             if base not in seen:
                 raise StudyError(source, key + ".base", f"{base!r} is not an earlier plan. Earlier plans: {seen or 'none'}.")
             base_plan = next(p for p in out if p["name"] == base)
-            if plan.get("factors") and plan["factors"] != base_plan.get("factors", factor_names):
+            if plan.get("factors") and plan["factors"] != base_plan["factors"]:
                 raise StudyError(source, key + ".factors", "an augmentation keeps the factors of its base plan.")
-            plan = {**plan, "factors": base_plan.get("factors", factor_names)}
+            plan = {**plan, "factors": base_plan["factors"], "factors_from": base_plan.get("factors_from")}
         if design == "latin_hypercube" and "n" not in plan:
             raise StudyError(source, key, "design 'latin_hypercube' needs 'n', the number of runs.")
         if design == "fractional_factorial" and "resolution" in plan and "generators" in plan:
             raise StudyError(source, key, "give either 'resolution' or 'generators', not both.")
         seen.append(plan["name"])
-        out.append({**plan, "factors": plan.get("factors", factor_names)})
+        # factors None: taken from the screening result when the plan is made
+        default = None if plan.get("factors_from") else factor_names
+        out.append({**plan, "factors": plan.get("factors", default)})
     return out
 
 

@@ -1,9 +1,9 @@
 # Brazilian tensile test of a bonded-particle granite disc, calibrated against
-# Lac du Bonnet granite (tensile strength) and Malsburg granite (Young's modulus).
-# Runs 17 YADE simulations, about 4 minutes on 2 cores:
+# Lac du Bonnet granite (tensile strength) and Malsburg granite (Young's modulus):
+# screening of 5 factors, a CCD on the active ones, calibration, verification runs, report.
 #   dem-cal all examples/brazilian_granite.yaml
 name: brazilian_granite
-description: Screen five BPM micro-parameters, then a face-centred CCD on the two that set strength and modulus.
+description: Screen five BPM micro-parameters, then a face-centred CCD on the active ones, calibrate, verify.
 scene: brazilian
 fidelity: default
 
@@ -25,16 +25,20 @@ responses: [tensile_strength_Pa, apparent_young_modulus_Pa, stiffness_N_m, peak_
 
 plans:
   - {name: screen, design: plackett_burman}
-  - name: rsm
-    design: central_composite
-    factors: [bond_tensile_strength_Pa, young_modulus_Pa]
-    face: faced
-    center: 1
+  - {name: rsm, design: central_composite, factors_from: screen, face: faced, center: 2}
 
 replicates: 1
 seed: 7
 
 executor: {kind: local, jobs: 2, threads_per_job: 1, timeout_s: 900, retries: 1}
+
+surrogate: {kind: polynomial, terms: screening, selection: backward, q2_threshold: 0.5}
+
+calibration:
+  # the thesis's second objective: f2 = w2 * normalised wall time + (1 - w2) * broken-bond fraction
+  second_objective: {w2: [0.25, 0.5, 0.75]}
+  verify: [min_f1, knee]
+  replicates: 2
 
 targets:
   - response: tensile_strength_Pa

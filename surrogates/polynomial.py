@@ -149,7 +149,13 @@ class PolynomialSurface(RegressorMixin, BaseEstimator):
         self.q2_ = 1 - press / sst if sst > 0 else np.nan
         self.rmse_ = float(np.sqrt(sse / n))
         self.press_ = press
+        self.leverage_ = leverage
         self._xtx_inv = xtx_inv
+
+    def terms_as_strings(self) -> list[str]:
+        """The fitted terms in the form the ``terms`` parameter takes (to refit the same model)."""
+        check_is_fitted(self, "coef_")
+        return [name for name in self.term_names_ if name != "1"]
 
     def predict(self, X) -> np.ndarray:
         check_is_fitted(self, "coef_")

@@ -9,7 +9,8 @@ from conftest import DEM_CAL, requires_yade, write_study
 
 pytestmark = requires_yade
 
-COMMANDS = ["plan", "run", "status", "export", "all", "scenes", "try", "schema", "check"]
+COMMANDS = ["plan", "run", "status", "export", "all", "scenes", "try", "schema", "check", "screen", "fit",
+            "calibrate", "validate", "report"]
 
 
 def cli(*args, env=None, cwd=None):
@@ -44,7 +45,8 @@ def test_all_then_status_and_export(env, tmp_path):
         "plans": [{"name": "lhs", "design": "latin_hypercube", "n": 3, "seed": 1}]})
     out = cli("all", study, env=env)
     assert out.returncode == 0, out.stderr
-    assert "3 ok, 3 failed" in out.stdout and "no_breakage" in out.stdout
+    assert "3 ok, 3 failed" in out.stdout and "no_breakage" in out.stderr
+    assert (tmp_path / "studies" / "cli" / "report" / "report.html").exists()
     frame = pd.read_csv(tmp_path / "studies" / "cli" / "results.csv")
     ok = frame[frame.condition == "ok"]
     assert (ok.y - ok.x ** 2).abs().max() < 1e-12

@@ -1,0 +1,237 @@
+"""Stages ``screen`` and ``fit``: effects and surrogates from the finished runs in the store.
+
+``screen`` analyses the screening plan per response and condition: main
+effects and two-factor interactions, significance by regression t-tests
+(ANOVA) when the design leaves degrees of freedom for error, otherwise by
+Lenth's pseudo standard error (saturated designs).  ``fit`` builds one
+surrogate per response and condition from every finished run of the study's
+plans, in coded units, with its quality numbers.  Both store their results;
+later stages rebuild the same surrogates deterministically with
+:func:`build_surrogate`.
+"""
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+from sklearn.exceptions import ConvergenceWarning
+from sklearn.gaussian_process import GaussianProcessRegressor
+from sklearn.gaussian_process.kernels import RBF, ConstantKernel, WhiteKernel
+from sklearn.model_selection import KFold, LeaveOneOut, cross_val_predict
+from scipy import stats
+
+from doe.screening import interaction_effects, lenth, main_effects
+from dem_cal.errors import DemCalError
+from dem_cal.results import results_frame
+from dem_cal.store import Store
+from dem_cal.study import TWO_LEVEL_DESIGNS, Study
+from surrogates import PolynomialSurface, standard_terms
+
+WALL_TIME = "wall_time_s"
+
+
+class StageOrderError(DemCalError):
+    """A stage needs the result of an earlier one."""
+
+    exit_code = 2
+
+
+def finished_runs(study: Study, plans: list[str] | None = None, include_stage_plans: bool = False) -> pd.DataFrame:
+    """Jobs whose run finished ok, one row per job (design in coded and SI units, responses)."""
+    frame = results_frame(study)
+    if frame.empty:
+        return frame
+    frame = frame[frame.status == "ok"]
+    if plans is not None:
+        frame = frame[frame.plan.isin(plans)]
+    elif not include_stage_plans:
+        frame = frame[~frame.plan.str.startswith("@")]
+    return frame
+
+
+def coded_columns(study: Study, names: list[str]) -> list[str]:
+    return [f"coded_{n}" for n in names]
+
+
+def _screen_plan(study: Study) -> dict:
+    name = study.screening.get("plan")
+    if name:
+        return study.plan(name)
+    for plan in study.plans:
+        if plan["design"] in TWO_LEVEL_DESIGNS:
+            return plan
+    raise StageOrderError(f"{study.path}: screening needs a two-level plan (plackett_burman, fractional_factorial, "
+                          f"full_factorial or foldover); the study has {[p['design'] for p in study.plans]}.")
+
+
+def screen(study: Study) -> dict:
+    """Effects and active factors per response; stored as the ``screen`` analysis."""
+    plan = _screen_plan(study)
+    factors = plan["factors"]
+    frame = finished_runs(study, plans=[plan["name"]])
+    if frame.empty:
+        raise StageOrderError(f"{study.path}: no finished run of plan {plan['name']!r}: `dem-cal run` first.")
+    level = study.screening["level"]
+    results: dict = {}
+    active_union: set[str] = set()
+    for response in study.responses:
+        per_condition = {}
+        active: set[str] = set()
+        for condition, rows in frame.groupby("condition"):
+            rows = rows[np.isfinite(rows[response].astype(float))]
+            X = rows[coded_columns(study, factors)].to_numpy(float)
+            y = rows[response].to_numpy(float)
+            if len(y) < 3:
+                continue
+            effects = main_effects(X, y)
+            dof = len(y) - len(factors) - 1
+            if dof >= 2:  # an error estimate exists: t-tests of the linear model (ANOVA)
+                model = PolynomialSurface("linear", factor_names=factors).fit(X, y)
+                p_values = model.p_values_[1:]
+                flags = p_values < 1 - level
+                method = "anova"
+                extra = {"p_values": p_values.tolist(), "dof_error": dof}
+            else:
+                lr = lenth(effects, level=level)
+                flags = lr.active
+                method = "lenth"
+                extra = {"pse": lr.pse, "margin_of_error": lr.margin_of_error,
+                         "simultaneous_margin": lr.simultaneous_margin, "t_ratios": lr.t_ratios.tolist()}
+            interactions = {f"{factors[a]}*{factors[b]}": v for (a, b), v in interaction_effects(X, y).items()}
+            chosen = [f for f, flag in zip(factors, flags) if flag]
+            active |= set(chosen)
+            per_condition[condition] = {"method": method, "effects": dict(zip(factors, effects.tolist())),
+                                        "interactions": interactions, "active": chosen, "runs": len(y), **extra}
+        results[response] = {"conditions": per_condition, "active": [f for f in factors if f in active]}
+        active_union |= active
+    out = {"plan": plan["name"], "factors": factors, "level": level, "responses": results,
+           "active_union": [f.name for f in study.factors if f.name in active_union]}
+    with Store(study.study_dir / "store.sqlite") as store:
+        store.save_analysis("screen", out)
+    return out
+
+
+@dataclass
+class Surrogate:
+    response: str
+    condition: str
+    factors: list[str]
+    model: object
+    X: np.ndarray
+    y: np.ndarray
+
+
+def _terms_for(study: Study, response: str, screen_result: dict | None) -> tuple[str | list[str], list[str]]:
+    """Model terms and the factors they use: from the screening result, or the study's choice."""
+    all_factors = [f.name for f in study.factors]
+    terms = study.surrogate["terms"]
+    if terms != "screening":
+        return terms, all_factors
+    if screen_result is None:
+        return "quadratic", all_factors
+    active = screen_result["responses"].get(response, {}).get("active") or screen_result["active_union"]
+    active = active or all_factors
+    return "quadratic", [f for f in all_factors if f in active]
+
+
+def build_surrogate(study: Study, frame: pd.DataFrame, response: str, condition: str,
+                    screen_result: dict | None) -> Surrogate:
+    """The surrogate of one response at one condition (refitted the same way by every stage)."""
+    rows = frame[(frame.condition == condition)]
+    rows = rows[np.isfinite(rows[response].astype(float))]
+    terms, factors = _terms_for(study, response, screen_result)
+    X = rows[coded_columns(study, factors)].to_numpy(float)
+    y = rows[response].to_numpy(float)
+    if study.surrogate["kind"] == "kriging":
+        model = _kriging(len(factors)).fit(X, y)
+        return Surrogate(response, condition, factors, model, X, y)
+    # fewer runs than terms: step down quadratic -> interaction -> linear
+    ladder = ["quadratic", "interaction", "linear"]
+    candidates = ladder[ladder.index(terms):] if isinstance(terms, str) else [terms]
+    for candidate in candidates:
+        if not isinstance(candidate, str) or candidate == "linear" or \
+                len(y) > len(standard_terms(len(factors), candidate)):
+            model = PolynomialSurface(candidate, factor_names=factors, selection=study.surrogate["selection"])
+            return Surrogate(response, condition, factors, model.fit(X, y), X, y)
+    raise AssertionError("the ladder ends with 'linear'")
+
+
+def _kriging(k: int) -> GaussianProcessRegressor:
+    kernel = ConstantKernel(1.0) * RBF(length_scale=np.ones(k), length_scale_bounds=(1e-2, 1e2)) + WhiteKernel(1e-3)
+    return GaussianProcessRegressor(kernel=kernel, normalize_y=True, n_restarts_optimizer=3, random_state=0)
+
+
+def _q2(y: np.ndarray, y_cv: np.ndarray) -> float:
+    sst = float(((y - y.mean()) ** 2).sum())
+    return 1 - float(((y - y_cv) ** 2).sum()) / sst if sst > 0 else float("nan")
+
+
+def lack_of_fit(X: np.ndarray, y: np.ndarray, fitted: np.ndarray, n_params: int) -> dict | None:
+    """F test of lack of fit against pure error from replicated points (None without replicates)."""
+    keys = [tuple(np.round(row, 9)) for row in X]
+    groups: dict = {}
+    for key, value in zip(keys, y):
+        groups.setdefault(key, []).append(value)
+    ss_pe = sum(((np.array(v) - np.mean(v)) ** 2).sum() for v in groups.values())
+    df_pe = len(y) - len(groups)
+    df_lof = len(groups) - n_params
+    if df_pe <= 0 or df_lof <= 0 or ss_pe <= 0:
+        return None
+    ss_lof = float(((y - fitted) ** 2).sum()) - ss_pe
+    f = (ss_lof / df_lof) / (ss_pe / df_pe)
+    return {"F": f, "df_lof": df_lof, "df_pe": df_pe, "p_value": float(stats.f.sf(f, df_lof, df_pe))}
+
+
+def quality(s: Surrogate, folds: int) -> dict:
+    """R^2, adjusted R^2, Q^2 (PRESS), RMSE, k-fold CV RMSE, lack of fit, and Kriging's LOO Q^2 beside it."""
+    n = len(s.y)
+    out: dict = {"runs": n, "factors": s.factors}
+    if isinstance(s.model, PolynomialSurface):
+        m = s.model
+        out.update({"terms": m.term_names_, "coef": m.coef_.tolist(), "stderr": m.stderr_.tolist(),
+                    "p_values": m.p_values_.tolist(), "r2": m.r2_, "adj_r2": m.adj_r2_, "q2": m.q2_,
+                    "rmse": m.rmse_, "lack_of_fit": lack_of_fit(s.X, s.y, m.predict(s.X), len(m.terms_))})
+        k = min(folds, n)
+        if n - n // k > len(m.terms_):
+            cv = cross_val_predict(PolynomialSurface(m.terms_as_strings(), factor_names=s.factors), s.X, s.y,
+                                   cv=KFold(k, shuffle=True, random_state=0))
+            out["cv_rmse"] = float(np.sqrt(np.mean((cv - s.y) ** 2)))
+        loo = s.y - (s.y - m.predict(s.X)) / np.clip(1 - m.leverage_, 1e-12, None)
+    else:
+        loo = cross_val_predict(_kriging(len(s.factors)), s.X, s.y, cv=LeaveOneOut())
+        out.update({"q2": _q2(s.y, loo), "r2": float(s.model.score(s.X, s.y))})
+    out["loo_prediction"] = loo.tolist()
+    out["observed"] = s.y.tolist()
+    out["fitted"] = s.model.predict(s.X).tolist()
+    if isinstance(s.model, PolynomialSurface) and n >= 4:
+        gp_loo = cross_val_predict(_kriging(len(s.factors)), s.X, s.y, cv=LeaveOneOut())
+        out["kriging_q2"] = _q2(s.y, gp_loo)
+    return out
+
+
+def fit(study: Study) -> dict:
+    """Fit and judge one surrogate per response and condition; stored as the ``fit`` analysis."""
+    with warnings.catch_warnings():
+        # Kriging hyper-parameters at their bounds are normal on small designs; Q^2 reports the outcome
+        warnings.simplefilter("ignore", ConvergenceWarning)
+        return _fit(study)
+
+
+def _fit(study: Study) -> dict:
+    frame = finished_runs(study)
+    if frame.empty:
+        raise StageOrderError(f"{study.path}: no finished run: `dem-cal run` first.")
+    with Store(study.study_dir / "store.sqlite") as store:
+        screen_result = store.analysis("screen")
+    models = {}
+    for response in list(study.responses) + [WALL_TIME]:
+        for condition in sorted(frame.condition.unique()):
+            s = build_surrogate(study, frame, response, condition, screen_result)
+            models[f"{response}@{condition}"] = {"response": response, "condition": condition,
+                                                 **quality(s, study.surrogate["folds"])}
+    out = {"kind": study.surrogate["kind"], "models": models, "q2_threshold": study.surrogate["q2_threshold"]}
+    with Store(study.study_dir / "store.sqlite") as store:
+        store.save_analysis("fit", out)
+    return out

@@ -1,0 +1,208 @@
+"""Stages ``calibrate`` and ``validate``: surrogates + lab targets -> Pareto sets -> verified points.
+
+``calibrate`` builds the normalised errors eps_j(x) = |1 - yhat_j(x)/ybar_j| of every
+target (response and condition) from the surrogates, refuses when a surrogate it needs
+fails the Q^2 gate, and explores the trade-offs with a weighted-sum sweep and NSGA-II
+over the coded box of the factors the surrogates use.  It picks the minimum of
+f1 = sqrt(sum eps_j^2), the knee and the point nearest to utopia.  ``validate`` runs
+real YADE at the picked points (with replicates) and checks pragmatic congruence
+|y_ref - y_sim| <= Delta_j.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from dem_cal import batch
+from dem_cal.analysis import WALL_TIME, StageOrderError, build_surrogate, finished_runs
+from dem_cal.errors import DemCalError
+from dem_cal.planning import natural_values, run_spec
+from dem_cal.store import Store
+from dem_cal.study import Study
+from optim import congruent, l2_error, normalised_error, pareto_mask, tolerance
+from optim.pareto import knee_index, nsga2, utopia_index, weighted_sweep
+
+VALIDATE_PLAN = "@validate"
+PENALTY = 1e3
+
+
+class QualityGateError(DemCalError):
+    """A surrogate the calibration needs predicts too poorly (Q^2 below the study's threshold)."""
+
+    exit_code = 5
+
+
+def _target_pairs(study: Study) -> list[tuple]:
+    """(target, condition name) for every target at each condition it applies to."""
+    if not study.targets:
+        raise StageOrderError(f"{study.path}: calibration needs 'targets' (lab values) in the study file.")
+    names = [c.name for c in study.conditions]
+    return [(t, c) for t in study.targets for c in ([t.condition] if t.condition else names)]
+
+
+class Objectives:
+    """The calibration objectives of a study as a function of coded factor values."""
+
+    def __init__(self, study: Study):
+        self.study = study
+        frame = finished_runs(study)
+        with Store(study.study_dir / "store.sqlite") as store:
+            screen_result = store.analysis("screen")
+            fitted = store.analysis("fit")
+        if fitted is None:
+            raise StageOrderError(f"{study.path}: `dem-cal fit` first.")
+        self.pairs = _target_pairs(study)
+        self.models = {}
+        needed = {(t.response, c) for t, c in self.pairs}
+        cal = study.calibration
+        if cal["second_objective"]:
+            needed |= {(r, c) for r in (WALL_TIME, "broken_bond_fraction") for c in [p[1] for p in self.pairs]}
+        needed |= {(c["response"], cond) for c in cal["constraints"] for cond in [p[1] for p in self.pairs]}
+        threshold = study.surrogate["q2_threshold"]
+        for response, condition in sorted(needed):
+            q2 = fitted["models"][f"{response}@{condition}"]["q2"]
+            is_target = any(t.response == response and c == condition for t, c in self.pairs)
+            if is_target and not (q2 >= threshold):
+                raise QualityGateError(
+                    f"{study.path}: the surrogate of {response!r} at condition {condition!r} has Q^2 = {q2:.3f}, "
+                    f"below the study's threshold {threshold}. Augment the design around the region of interest "
+                    f"(an 'augment_ccd' plan, more centre replicates, or a narrower factor range) and fit again.")
+            self.models[(response, condition)] = build_surrogate(study, frame, response, condition, screen_result)
+        self.factors = [f.name for f in study.factors if any(f.name in s.factors for s in self.models.values())]
+        self.y_bar = np.array([np.mean(t.values_si) for t, _ in self.pairs])
+        self.labels = [f"eps[{t.response}@{c}]" for t, c in self.pairs]
+        walls = finished_runs(study)[WALL_TIME].astype(float)
+        self.wall_scale = float(walls.max()) if len(walls) else 1.0
+
+    def predict(self, response: str, condition: str, X: np.ndarray) -> np.ndarray:
+        s = self.models[(response, condition)]
+        cols = [self.factors.index(f) for f in s.factors]
+        return s.model.predict(np.asarray(X)[:, cols])
+
+    def eps(self, X: np.ndarray) -> np.ndarray:
+        y_hat = np.column_stack([self.predict(t.response, c, X) for t, c in self.pairs])
+        return normalised_error(y_hat, self.y_bar)
+
+    def penalty(self, X: np.ndarray) -> np.ndarray:
+        total = np.zeros(len(X))
+        for con in self.study.calibration["constraints"]:
+            for _, c in self.pairs:
+                excess = self.predict(con["response"], c, X) - con["max"]
+                total += PENALTY * np.clip(excess / max(abs(con["max"]), 1e-12), 0, None)
+        return total
+
+    def f2(self, X: np.ndarray, w2: float) -> np.ndarray:
+        c = self.pairs[0][1]
+        wall = self.predict(WALL_TIME, c, X) / self.wall_scale
+        return w2 * wall + (1 - w2) * self.predict("broken_bond_fraction", c, X)
+
+    def problems(self) -> dict[str, callable]:
+        """Named objective vectors: (f1, f2) per w2 when a second objective is asked, else the eps_j."""
+        second = self.study.calibration["second_objective"]
+        if second:
+            return {f"f1_f2_w2={w2:g}": (lambda X, w2=w2: np.column_stack(
+                [l2_error(self.eps(X)) + self.penalty(X), self.f2(X, w2) + self.penalty(X)])) for w2 in second["w2"]}
+        if len(self.pairs) == 1:
+            return {"f1": lambda X: l2_error(self.eps(X))[:, None] + self.penalty(X)[:, None]}
+        return {"eps": lambda X: self.eps(X) + self.penalty(X)[:, None]}
+
+
+def calibrate(study: Study) -> dict:
+    """Pareto sets of the calibration objectives and the picked points; stored as ``calibrate``."""
+    obj = Objectives(study)
+    k = len(obj.factors)
+    lower, upper = -np.ones(k), np.ones(k)
+    cal = study.calibration
+    fronts, candidates, picks = {}, [], {}
+    for name, F in obj.problems().items():
+        sweep = weighted_sweep(F, lower, upper, n_weights=cal["weights"], seed=cal["nsga2"]["seed"])
+        ga = nsga2(F, lower, upper, **cal["nsga2"])
+        X = np.vstack([sweep.pareto_X, ga.pareto_X])
+        values = F(X)
+        optimal = pareto_mask(values)
+        fronts[name] = {f.method: {"X": f.X.tolist(), "F": f.F.tolist(), "optimal": f.optimal.tolist()}
+                        for f in (sweep, ga)}
+        candidates.append(X)
+        if not picks and values.shape[1] >= 2 and optimal.sum() >= 2:
+            # knee and utopia on the front of the first problem (the eps_j, or f1-f2 at the first w2)
+            picks["knee"] = X[optimal][knee_index(values[optimal])]
+            picks["utopia"] = X[optimal][utopia_index(values[optimal])]
+    X = np.vstack(candidates)
+    f1 = l2_error(obj.eps(X)) + obj.penalty(X)
+    picks = {"min_f1": X[int(np.argmin(f1))], **picks}
+    picks.setdefault("knee", picks["min_f1"])
+    picks.setdefault("utopia", picks["min_f1"])
+    full = np.zeros((1, len(study.factors)))
+    picked = {}
+    for name, x in picks.items():
+        full[:] = 0.0
+        for f, v in zip(obj.factors, x):
+            full[0, [g.name for g in study.factors].index(f)] = v
+        e = obj.eps(x[None, :])[0]
+        picked[name] = {"coded": dict(zip([g.name for g in study.factors], full[0].tolist())),
+                        "natural": natural_values(study, full)[0], "eps": dict(zip(obj.labels, e.tolist())),
+                        "f1": float(l2_error(e)),
+                        "predicted": {f"{t.response}@{c}": float(obj.predict(t.response, c, x[None, :])[0])
+                                      for t, c in obj.pairs}}
+    out = {"factors": obj.factors, "labels": obj.labels, "fronts": fronts, "picks": picked,
+           "targets": {f"{t.response}@{c}": float(np.mean(t.values_si)) for t, c in obj.pairs}}
+    with Store(study.study_dir / "store.sqlite") as store:
+        store.save_analysis("calibrate", out)
+    return out
+
+
+DEFAULT_RELATIVE_TOLERANCE = 0.1
+
+
+def target_delta(target) -> float:
+    """Delta_j of a target: from the lab replicates, or absolute/relative (10 % when not given)."""
+    if target.tolerance_kind == "replicates":
+        return tolerance(target.values_si, "replicates")
+    return tolerance(target.values_si, target.tolerance_kind, target.tolerance or DEFAULT_RELATIVE_TOLERANCE
+                     if target.tolerance_kind == "relative" else target.tolerance)
+
+
+def validate(study: Study, on_event=None) -> dict:
+    """Run YADE at the picked points with replicates; compare with surrogate and lab; stored as ``validate``."""
+    with Store(study.study_dir / "store.sqlite") as store:
+        cal = store.analysis("calibrate")
+    if cal is None:
+        raise StageOrderError(f"{study.path}: `dem-cal calibrate` first.")
+    chosen = list(dict.fromkeys(study.calibration["verify"]))
+    scene_hash = study.scene.code_hash()
+    points, jobs, runs = [], [], {}
+    for p, name in enumerate(chosen):
+        pick = cal["picks"][name]
+        points.append({"point": p, "kind": name, "coded": pick["coded"], "natural": pick["natural"]})
+        for condition in study.conditions:
+            for rep in range(study.calibration["replicates"]):
+                spec = run_spec(study, pick["natural"], condition, rep, scene_hash)
+                jobs.append((p, condition.name, rep, spec["run_id"]))
+                runs[spec["run_id"]] = spec
+    with Store(study.study_dir / "store.sqlite") as store:
+        store.replace_plan(VALIDATE_PLAN, "verification", [f.name for f in study.factors],
+                           {"picks": chosen}, points, jobs, list(runs.values()))
+    batch.run(study, plans=[VALIDATE_PLAN], on_event=on_event)
+    frame = finished_runs(study, plans=[VALIDATE_PLAN])
+    results = {}
+    for p, name in enumerate(chosen):
+        rows = frame[frame.point == p]
+        checks = {}
+        for t, c in _target_pairs(study):
+            sim = rows[rows.condition == c][t.response].astype(float).to_numpy()
+            key = f"{t.response}@{c}"
+            y_ref = float(np.mean(t.values_si))
+            delta = target_delta(t)
+            y_sim = float(np.mean(sim)) if len(sim) else float("nan")
+            checks[key] = {"y_ref": y_ref, "delta": delta, "y_sim_mean": y_sim,
+                           "y_sim_runs": sim.tolist(), "y_sim_std": float(np.std(sim, ddof=1)) if len(sim) > 1 else None,
+                           "predicted": cal["picks"][name]["predicted"].get(key),
+                           "congruent": bool(len(sim)) and bool(congruent(y_ref, y_sim, delta)),
+                           "eps": float(abs(1 - y_sim / y_ref)) if len(sim) else None}
+        planned = sum(1 for j in jobs if j[0] == p)
+        results[name] = {"natural": cal["picks"][name]["natural"], "checks": checks,
+                         "congruent": all(v["congruent"] for v in checks.values()),
+                         "runs": rows.run_id.tolist(), "failed_runs": planned - len(rows)}
+    out = {"points": results, "congruent": {k: v["congruent"] for k, v in results.items()}}
+    with Store(study.study_dir / "store.sqlite") as store:
+        store.save_analysis("validate", out)
+    return out

@@ -1,0 +1,220 @@
+"""Stage ``report``: one self-contained HTML file per study, figures embedded (PNGs kept beside it)."""
+from __future__ import annotations
+
+import base64
+import html
+import io
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+
+from dem_cal.batch import run_dir_of  # noqa: E402
+from dem_cal.calibration import VALIDATE_PLAN  # noqa: E402
+from dem_cal.results import results_frame  # noqa: E402
+from dem_cal.store import Store  # noqa: E402
+from dem_cal.study import Study  # noqa: E402
+
+
+class _Figures:
+    def __init__(self, folder: Path):
+        self.folder = folder
+        folder.mkdir(parents=True, exist_ok=True)
+        self.parts: list[str] = []
+
+    def add(self, fig, name: str, caption: str) -> None:
+        buf = io.BytesIO()
+        fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
+        fig.savefig(self.folder / f"{name}.png", dpi=110, bbox_inches="tight")
+        plt.close(fig)
+        data = base64.b64encode(buf.getvalue()).decode()
+        self.parts.append(f'<figure><img alt="{html.escape(caption)}" src="data:image/png;base64,{data}">'
+                          f"<figcaption>{html.escape(caption)}</figcaption></figure>")
+
+
+def _table(frame: pd.DataFrame) -> str:
+    return frame.to_html(index=False, float_format=lambda v: f"{v:.4g}", na_rep="", border=0, classes="t")
+
+
+def _effects(fig_set: _Figures, screen: dict) -> None:
+    responses = list(screen["responses"])
+    fig, axes = plt.subplots(1, len(responses), figsize=(3.2 * len(responses), 3.0), squeeze=False)
+    for ax, response in zip(axes[0], responses):
+        conds = screen["responses"][response]["conditions"]
+        if not conds:
+            continue
+        res = next(iter(conds.values()))
+        names = list(res["effects"])
+        values = np.array([res["effects"][n] for n in names])
+        active = [n in res["active"] for n in names]
+        ax.barh(names, np.abs(values), color=["tab:red" if a else "tab:gray" for a in active])
+        if res["method"] == "lenth":
+            ax.axvline(res["margin_of_error"], ls="--", c="k", lw=0.8, label="Lenth ME")
+            ax.legend(fontsize=7)
+        ax.set_title(f"{response}\n({res['method']})", fontsize=8)
+        ax.tick_params(labelsize=7)
+        ax.set_xlabel("|main effect|", fontsize=7)
+    fig_set.add(fig, "screen_effects", "Screening: absolute main effects per response (red: active)")
+
+
+def _parity(fig_set: _Figures, fitted: dict, keys: list[str]) -> None:
+    fig, axes = plt.subplots(1, len(keys), figsize=(3.2 * len(keys), 3.0), squeeze=False)
+    for ax, key in zip(axes[0], keys):
+        m = fitted["models"][key]
+        obs, fit, loo = map(np.asarray, (m["observed"], m["fitted"], m["loo_prediction"]))
+        ax.scatter(obs, fit, s=14, label="fitted")
+        ax.scatter(obs, loo, s=14, marker="x", label="leave-one-out")
+        lo, hi = min(obs.min(), fit.min()), max(obs.max(), fit.max())
+        ax.plot([lo, hi], [lo, hi], "k-", lw=0.7)
+        ax.set_title(f"{key}\nR2={m.get('r2', np.nan):.3f} Q2={m.get('q2', np.nan):.3f}", fontsize=8)
+        ax.set_xlabel("YADE", fontsize=7)
+        ax.set_ylabel("surrogate", fontsize=7)
+        ax.tick_params(labelsize=7)
+        ax.legend(fontsize=6)
+    fig_set.add(fig, "surrogate_parity", "Surrogates: predicted against simulated (fitted and leave-one-out)")
+
+
+def _fronts(fig_set: _Figures, cal: dict) -> None:
+    for name, methods in cal["fronts"].items():
+        F_any = np.asarray(next(iter(methods.values()))["F"])
+        if F_any.shape[1] < 2:
+            continue
+        fig, ax = plt.subplots(figsize=(4.2, 3.4))
+        for method, style in (("weighted_sum", dict(marker="o", s=26)), ("nsga2", dict(marker=".", s=12))):
+            F = np.asarray(methods[method]["F"])
+            opt = np.asarray(methods[method]["optimal"], bool)
+            ax.scatter(F[opt, 0], F[opt, 1], label=f"{method} (Pareto)", **style)
+        labels = ["f1", "f2"] if name.startswith("f1_f2") else cal["labels"][:2]
+        ax.set_xlabel(labels[0], fontsize=8)
+        ax.set_ylabel(labels[1], fontsize=8)
+        if not name.startswith("f1_f2"):
+            for pick, p in cal["picks"].items():
+                e = list(p["eps"].values())
+                ax.scatter(e[0], e[1], marker="*", s=120, edgecolor="k", label=pick)
+        ax.legend(fontsize=6)
+        ax.set_title(name, fontsize=8)
+        fig_set.add(fig, f"pareto_{name}".replace("=", "_"), f"Pareto front {name}: weighted sweep and NSGA-II")
+
+
+def _verification(fig_set: _Figures, val: dict) -> None:
+    first = next(iter(val["points"].values()))
+    keys = list(first["checks"])
+    fig, axes = plt.subplots(1, len(keys), figsize=(3.2 * len(keys), 3.0), squeeze=False)
+    for ax, key in zip(axes[0], keys):
+        for i, (pick, res) in enumerate(val["points"].items()):
+            c = res["checks"][key]
+            ax.axhspan(c["y_ref"] - c["delta"], c["y_ref"] + c["delta"], color="tab:green", alpha=0.15)
+            ax.axhline(c["y_ref"], color="tab:green", lw=1)
+            ax.scatter([i] * len(c["y_sim_runs"]), c["y_sim_runs"], color="tab:blue", s=16)
+            if c["predicted"] is not None:
+                ax.scatter([i], [c["predicted"]], marker="x", color="tab:red", s=40)
+        ax.set_xticks(range(len(val["points"])), list(val["points"]), fontsize=7)
+        ax.set_title(f"{key}\n(band: lab +- Delta; x: surrogate)", fontsize=8)
+        ax.tick_params(labelsize=7)
+    fig_set.add(fig, "verification", "Verification: YADE runs at the picked points against the lab targets")
+
+
+def _curves(fig_set: _Figures, study: Study, frame: pd.DataFrame) -> None:
+    rows = frame[(frame.plan == VALIDATE_PLAN) & (frame.status == "ok")]
+    if rows.empty:
+        return
+    fig, ax = plt.subplots(figsize=(4.5, 3.3))
+    plotted = False
+    for _, r in rows.iterrows():
+        path = run_dir_of(study, r.run_id) / "series.csv"
+        if not path.exists():
+            continue
+        s = pd.read_csv(path)
+        cols = [c for c in s.columns if c != "series"]
+        if len(cols) < 3:
+            continue
+        ax.plot(s[cols[1]] * 1e3, s[cols[2]] / 1e3, lw=1, label=f"{r.point_kind} rep {r.replicate}")
+        ax.set_xlabel(f"{cols[1]} x 1000", fontsize=8)
+        ax.set_ylabel(f"{cols[2]} / 1000", fontsize=8)
+        plotted = True
+    if plotted:
+        ax.legend(fontsize=6)
+        fig_set.add(fig, "verification_curves", "Series of the verification runs")
+    else:
+        plt.close(fig)
+
+
+def report(study: Study) -> Path:
+    """Write ``<study_dir>/report/report.html`` from what the store holds; stages not run are said so."""
+    folder = study.study_dir / "report"
+    figs = _Figures(folder)
+    with Store(study.study_dir / "store.sqlite") as store:
+        screen, fitted = store.analysis("screen"), store.analysis("fit")
+        cal, val = store.analysis("calibrate"), store.analysis("validate")
+        plans = store.plans()
+    frame = results_frame(study)
+    sections = [f"<h1>dem-cal report: {html.escape(study.name)}</h1>",
+                f"<p>Scene <b>{study.scene.name}</b> at fidelity <b>{study.fidelity}</b>; "
+                f"{len(frame)} jobs, {int((frame.status == 'ok').sum()) if len(frame) else 0} finished ok.</p>",
+                "<h2>Design and responses</h2>"]
+    sections.append(_table(pd.DataFrame([{"plan": p["plan"], "family": p["family"], "factors": ", ".join(p["factors"]),
+                                          "runs": int((frame.plan == p["plan"]).sum()) if len(frame) else 0}
+                                         for p in plans])))
+    if len(frame):
+        cols = ["plan", "point", "point_kind", "condition", "replicate", "status", "failure_class"] + \
+               [f.name for f in study.factors] + study.responses + ["wall_time_s"]
+        sections.append(f"<details><summary>all {len(frame)} jobs</summary>{_table(frame[cols])}</details>")
+    sections.append("<h2>Screening</h2>")
+    if screen:
+        figs.parts = []
+        _effects(figs, screen)
+        sections += figs.parts
+        sections.append(_table(pd.DataFrame([{"response": r, "active factors": ", ".join(v["active"])}
+                                             for r, v in screen["responses"].items()])))
+    else:
+        sections.append("<p>not run (<code>dem-cal screen</code>)</p>")
+    sections.append("<h2>Surrogates</h2>")
+    if fitted:
+        quality = pd.DataFrame([{"model": k, "runs": m["runs"], "terms": len(m.get("terms", [])) or None,
+                                 "R2": m.get("r2"), "adj R2": m.get("adj_r2"), "Q2": m.get("q2"),
+                                 "RMSE": m.get("rmse"), "CV RMSE": m.get("cv_rmse"),
+                                 "Kriging Q2": m.get("kriging_q2"),
+                                 "lack-of-fit p": (m.get("lack_of_fit") or {}).get("p_value")}
+                                for k, m in fitted["models"].items()])
+        sections.append(_table(quality))
+        keys = [k for k in fitted["models"] if any(k.startswith(t.response + "@") for t in study.targets)] or \
+            list(fitted["models"])[:3]
+        figs.parts = []
+        _parity(figs, fitted, keys)
+        sections += figs.parts
+    else:
+        sections.append("<p>not run (<code>dem-cal fit</code>)</p>")
+    sections.append("<h2>Calibration</h2>")
+    if cal:
+        figs.parts = []
+        _fronts(figs, cal)
+        sections += figs.parts
+        sections.append(_table(pd.DataFrame([{"pick": k, "f1": p["f1"], **p["natural"], **p["predicted"]}
+                                             for k, p in cal["picks"].items()])))
+    else:
+        sections.append("<p>not run (<code>dem-cal calibrate</code>)</p>")
+    sections.append("<h2>Verification</h2>")
+    if val:
+        figs.parts = []
+        _verification(figs, val)
+        _curves(figs, study, frame)
+        sections += figs.parts
+        rows = [{"pick": pick, "response": key, "lab": c["y_ref"], "Delta": c["delta"], "YADE mean": c["y_sim_mean"],
+                 "surrogate": c["predicted"], "eps": c["eps"], "congruent": c["congruent"]}
+                for pick, res in val["points"].items() for key, c in res["checks"].items()]
+        sections.append(_table(pd.DataFrame(rows)))
+        verdict = ", ".join(f"{k}: {'congruent' if v else 'NOT congruent'}" for k, v in val["congruent"].items())
+        sections.append(f"<p><b>Pragmatic congruence</b> |y_ref - y_sim| &le; &Delta;: {verdict}</p>")
+    else:
+        sections.append("<p>not run (<code>dem-cal validate</code>)</p>")
+    style = ("body{font-family:sans-serif;max-width:1100px;margin:auto} table.t{border-collapse:collapse;"
+             "font-size:12px} table.t td,table.t th{padding:2px 6px;border-bottom:1px solid #ddd}"
+             " figure{display:inline-block;margin:6px}")
+    path = folder / "report.html"
+    path.write_text(f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{html.escape(study.name)}</title>"
+                    f"<style>{style}</style></head><body>{''.join(sections)}</body></html>")
+    return path

@@ -1,0 +1,116 @@
+"""Weighted-sum sweeps and NSGA-II over vector objectives, and the points a user picks.
+
+An objective here is any ``F(X) -> (n, m)`` of coded points ``X`` (n, k) in a
+box.  ``weighted_sweep`` minimises sum_j w_j F_j for weights across the
+simplex (scipy, multi-start) and returns the attainable set and its Pareto
+subset; ``nsga2`` runs pymoo's NSGA-II on the same objectives as a
+cross-check (a weighted sum cannot reach the non-convex parts of a front).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+from pymoo.algorithms.moo.nsga2 import NSGA2
+from pymoo.core.problem import Problem
+from pymoo.optimize import minimize as pymoo_minimize
+from scipy.optimize import minimize
+from scipy.stats import qmc
+
+from optim.congruence import pareto_mask
+
+Objectives = Callable[[np.ndarray], np.ndarray]
+
+
+@dataclass
+class Front:
+    """Evaluated points X (coded), their objectives F, and which are Pareto-optimal."""
+
+    method: str
+    X: np.ndarray
+    F: np.ndarray
+    optimal: np.ndarray
+
+    @property
+    def pareto_X(self) -> np.ndarray:
+        return self.X[self.optimal]
+
+    @property
+    def pareto_F(self) -> np.ndarray:
+        return self.F[self.optimal]
+
+
+def simplex_weights(m: int, n: int, seed: int = 0) -> np.ndarray:
+    """n weight vectors on the m-simplex: evenly spaced for m = 2, quasi-random otherwise."""
+    if m == 1:
+        return np.ones((1, 1))
+    if m == 2:
+        w = np.linspace(0.0, 1.0, n)
+        return np.column_stack([w, 1 - w])
+    u = qmc.Sobol(m, seed=seed).random(n)
+    e = -np.log(np.clip(u, 1e-12, 1.0))  # exponential spacings -> uniform on the simplex
+    return e / e.sum(axis=1, keepdims=True)
+
+
+def weighted_sweep(F: Objectives, lower: np.ndarray, upper: np.ndarray, n_weights: int = 21,
+                   starts: int = 4, seed: int = 0) -> Front:
+    """Minimise w.F(x) for each weight vector; the optima form the attainable set."""
+    lower, upper = np.asarray(lower, float), np.asarray(upper, float)
+    k = len(lower)
+    m = F(((lower + upper) / 2)[None, :]).shape[1]
+    x0s = qmc.scale(qmc.LatinHypercube(d=k, rng=np.random.default_rng(seed)).random(starts), lower, upper)
+    xs = []
+    for w in simplex_weights(m, n_weights, seed):
+        best = None
+        for x0 in x0s:
+            res = minimize(lambda x: float(F(x[None, :])[0] @ w), x0, method="L-BFGS-B", bounds=list(zip(lower, upper)))
+            if best is None or res.fun < best.fun:
+                best = res
+        xs.append(best.x)
+    X = np.array(xs)
+    values = F(X)
+    return Front("weighted_sum", X, values, pareto_mask(values))
+
+
+class _Problem(Problem):
+    def __init__(self, F: Objectives, lower: np.ndarray, upper: np.ndarray, m: int):
+        super().__init__(n_var=len(lower), n_obj=m, xl=lower, xu=upper)
+        self._F = F
+
+    def _evaluate(self, x, out, *args, **kwargs):
+        out["F"] = self._F(x)
+
+
+def nsga2(F: Objectives, lower: np.ndarray, upper: np.ndarray, pop_size: int = 40, generations: int = 60,
+          seed: int = 0) -> Front:
+    """pymoo's NSGA-II (Deb et al. 2002) on the same objectives; returns its final non-dominated set."""
+    lower, upper = np.asarray(lower, float), np.asarray(upper, float)
+    m = F(((lower + upper) / 2)[None, :]).shape[1]
+    res = pymoo_minimize(_Problem(F, lower, upper, m), NSGA2(pop_size=pop_size), ("n_gen", generations),
+                         seed=seed, verbose=False)
+    X = np.atleast_2d(res.X)
+    values = F(X)
+    return Front("nsga2", X, values, pareto_mask(values))
+
+
+def knee_index(F: np.ndarray) -> int:
+    """The Pareto point farthest from the line (2 objectives) or plane through the normalised extremes.
+
+    For more than two objectives, the point of largest distance below the hyperplane
+    sum(f_norm) = 1 (the same idea, Das 1999).
+    """
+    f = np.asarray(F, float)
+    span = f.max(axis=0) - f.min(axis=0)
+    span[span == 0] = 1.0
+    g = (f - f.min(axis=0)) / span
+    return int(np.argmax(1.0 - g.sum(axis=1)))
+
+
+def utopia_index(F: np.ndarray) -> int:
+    """The point nearest to the ideal point (each objective at its minimum), objectives normalised."""
+    f = np.asarray(F, float)
+    span = f.max(axis=0) - f.min(axis=0)
+    span[span == 0] = 1.0
+    g = (f - f.min(axis=0)) / span
+    return int(np.argmin(np.sqrt((g ** 2).sum(axis=1))))

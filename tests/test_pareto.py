@@ -1,0 +1,43 @@
+"""Weighted sweeps reach the convex part of a known front; NSGA-II also its non-convex part."""
+import numpy as np
+
+from optim.pareto import knee_index, nsga2, utopia_index, weighted_sweep
+
+
+def schaffer(X):  # convex front f2 = (sqrt(f1) - 2)^2 for x in [0, 2]
+    x = X[:, 0]
+    return np.column_stack([x ** 2, (x - 2) ** 2])
+
+
+def concave(X):  # non-convex front f2 = 1 - f1^2 at x2 = 0
+    return np.column_stack([X[:, 0], 1 - X[:, 0] ** 2 + X[:, 1]])
+
+
+def test_weighted_sweep_traces_a_convex_front():
+    front = weighted_sweep(schaffer, [-1.0], [3.0], n_weights=11)
+    f = front.pareto_F
+    np.testing.assert_allclose(f[:, 1], (np.sqrt(f[:, 0]) - 2) ** 2, atol=1e-5)
+    assert len(np.unique(np.round(f[:, 0], 3))) >= 9 and f[:, 0].min() < 1e-6 and f[:, 1].min() < 1e-6
+
+
+def test_weighted_sum_misses_a_non_convex_front_and_nsga2_does_not():
+    sweep = weighted_sweep(concave, [0.0, 0.0], [1.0, 1.0], n_weights=21)
+    interior_sweep = (sweep.pareto_F[:, 0] > 0.05) & (sweep.pareto_F[:, 0] < 0.95)
+    assert not interior_sweep.any()  # only the two ends of the front
+    ga = nsga2(concave, [0.0, 0.0], [1.0, 1.0], pop_size=40, generations=80, seed=1)
+    f = ga.pareto_F
+    interior = (f[:, 0] > 0.1) & (f[:, 0] < 0.9)
+    assert interior.sum() >= 10
+    np.testing.assert_allclose(f[interior, 1], 1 - f[interior, 0] ** 2, atol=0.02)
+
+
+def test_nsga2_is_reproducible_with_a_seed():
+    a = nsga2(schaffer, [-1.0], [3.0], pop_size=20, generations=20, seed=3)
+    b = nsga2(schaffer, [-1.0], [3.0], pop_size=20, generations=20, seed=3)
+    np.testing.assert_array_equal(a.F, b.F)
+
+
+def test_knee_and_utopia_on_a_known_front():
+    f = np.array([[0.0, 1.0], [0.1, 0.4], [0.3, 0.25], [1.0, 0.0]])
+    assert knee_index(f) == 1
+    assert utopia_index(f) == 2
