@@ -30,6 +30,7 @@ from dem_cal.study import TWO_LEVEL_DESIGNS, Study
 from surrogates import PolynomialSurface, standard_terms
 
 WALL_TIME = "wall_time_s"
+MIN_ANOVA_DOF = 3  # below this, t-tests have too little power: Lenth's method instead
 
 
 class StageOrderError(DemCalError):
@@ -38,17 +39,22 @@ class StageOrderError(DemCalError):
     exit_code = 2
 
 
-def finished_runs(study: Study, plans: list[str] | None = None, include_stage_plans: bool = False) -> pd.DataFrame:
-    """Jobs whose run finished ok, one row per job (design in coded and SI units, responses)."""
+VALIDATE_PLAN = "@validate"
+
+
+def finished_runs(study: Study, plans: list[str] | None = None) -> pd.DataFrame:
+    """Jobs whose run finished ok, one row per job (design in coded and SI units, responses).
+
+    Without ``plans``: every plan but the verification runs, which judge the surrogates and
+    must not feed them (augmentation plans ``@augment*`` do feed them).
+    """
     frame = results_frame(study)
     if frame.empty:
         return frame
     frame = frame[frame.status == "ok"]
     if plans is not None:
-        frame = frame[frame.plan.isin(plans)]
-    elif not include_stage_plans:
-        frame = frame[~frame.plan.str.startswith("@")]
-    return frame
+        return frame[frame.plan.isin(plans)]
+    return frame[frame.plan != VALIDATE_PLAN]
 
 
 def coded_columns(study: Study, names: list[str]) -> list[str]:
@@ -76,6 +82,7 @@ def screen(study: Study) -> dict:
     level = study.screening["level"]
     results: dict = {}
     active_union: set[str] = set()
+    scores: dict[str, float] = {}
     for response in study.responses:
         per_condition = {}
         active: set[str] = set()
@@ -87,27 +94,35 @@ def screen(study: Study) -> dict:
                 continue
             effects = main_effects(X, y)
             dof = len(y) - len(factors) - 1
-            if dof >= 2:  # an error estimate exists: t-tests of the linear model (ANOVA)
+            if dof >= MIN_ANOVA_DOF:  # an error estimate exists: t-tests of the linear model (ANOVA)
                 model = PolynomialSurface("linear", factor_names=factors).fit(X, y)
                 p_values = model.p_values_[1:]
                 flags = p_values < 1 - level
                 method = "anova"
+                strength = -np.log(np.clip(p_values, 1e-300, 1.0))
                 extra = {"p_values": p_values.tolist(), "dof_error": dof}
             else:
                 lr = lenth(effects, level=level)
                 flags = lr.active
                 method = "lenth"
+                strength = np.abs(lr.t_ratios)
                 extra = {"pse": lr.pse, "margin_of_error": lr.margin_of_error,
                          "simultaneous_margin": lr.simultaneous_margin, "t_ratios": lr.t_ratios.tolist()}
             interactions = {f"{factors[a]}*{factors[b]}": v for (a, b), v in interaction_effects(X, y).items()}
             chosen = [f for f, flag in zip(factors, flags) if flag]
             active |= set(chosen)
+            ranking = np.nan_to_num(strength, nan=0.0)
+            scores = {f: max(scores.get(f, 0.0), float(v / (ranking.max() or 1.0))) for f, v in zip(factors, ranking)}
             per_condition[condition] = {"method": method, "effects": dict(zip(factors, effects.tolist())),
                                         "interactions": interactions, "active": chosen, "runs": len(y), **extra}
         results[response] = {"conditions": per_condition, "active": [f for f in factors if f in active]}
         active_union |= active
+    # a response-surface plan needs at least `min_active` factors: top up by the strongest effects
+    added = [f for f in sorted(scores, key=scores.get, reverse=True) if f not in active_union]
+    added = added[: max(0, study.screening["min_active"] - len(active_union))]
+    active_union |= set(added)
     out = {"plan": plan["name"], "factors": factors, "level": level, "responses": results,
-           "active_union": [f.name for f in study.factors if f.name in active_union]}
+           "active_union": [f.name for f in study.factors if f.name in active_union], "added_by_min_active": added}
     with Store(study.study_dir / "store.sqlite") as store:
         store.save_analysis("screen", out)
     return out

@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from dem_cal import batch
-from dem_cal.analysis import WALL_TIME, StageOrderError, build_surrogate, finished_runs
+from dem_cal.analysis import VALIDATE_PLAN, WALL_TIME, StageOrderError, build_surrogate, finished_runs, fit
 from dem_cal.errors import DemCalError
 from dem_cal.planning import natural_values, run_spec
 from dem_cal.store import Store
@@ -21,8 +21,8 @@ from dem_cal.study import Study
 from optim import congruent, l2_error, normalised_error, pareto_mask, tolerance
 from optim.pareto import knee_index, nsga2, utopia_index, weighted_sweep
 
-VALIDATE_PLAN = "@validate"
 PENALTY = 1e3
+AUGMENT_STEP = 0.25  # half-width, in coded units, of the local factorial added around a failing pick
 
 
 class QualityGateError(DemCalError):
@@ -161,6 +161,58 @@ def target_delta(target) -> float:
                      if target.tolerance_kind == "relative" else target.tolerance)
 
 
+def _stage_plan(study: Study, name: str, family: str, points: list[tuple[str, dict, dict]],
+                replicates: int) -> list[tuple]:
+    """Write a stage plan (points given as (kind, coded, natural)) with its jobs and runs; return the jobs."""
+    scene_hash = study.scene.code_hash()
+    rows, jobs, runs = [], [], {}
+    for p, (kind, coded, values) in enumerate(points):
+        rows.append({"point": p, "kind": kind, "coded": coded, "natural": values})
+        for condition in study.conditions:
+            for rep in range(replicates):
+                spec = run_spec(study, values, condition, rep, scene_hash)
+                jobs.append((p, condition.name, rep, spec["run_id"]))
+                runs[spec["run_id"]] = spec
+    with Store(study.study_dir / "store.sqlite") as store:
+        store.replace_plan(name, family, [f.name for f in study.factors], {"points": [r[0] for r in points]},
+                           rows, jobs, list(runs.values()))
+    return jobs
+
+
+def augment_and_validate(study: Study, budget: int, on_event=None) -> dict:
+    """Validate; while a pick is not congruent and the run budget allows, add a local two-level
+    factorial (+-0.25 coded) around it in the surrogates' factors, run it, refit, recalibrate."""
+    result = validate(study, on_event=on_event)
+    used, round_ = 0, 0
+    while not all(result["congruent"].values()):
+        with Store(study.study_dir / "store.sqlite") as store:
+            cal = store.analysis("calibrate")
+        names = cal["factors"]
+        cube = np.array(np.meshgrid(*[[-1.0, 1.0]] * len(names))).reshape(len(names), -1).T
+        points = []
+        for pick, ok in result["congruent"].items():
+            if ok:
+                continue
+            centre = np.array([cal["picks"][pick]["coded"][n] for n in names])
+            for row in np.clip(centre + AUGMENT_STEP * cube, -1.0, 1.0):
+                coded = {f.name: 0.0 for f in study.factors} | {n: float(v) for n, v in zip(names, row)}
+                full = np.array([[coded[f.name] for f in study.factors]])
+                points.append(("augment", coded, natural_values(study, full)[0]))
+        cost = len(points) * len(study.conditions) + len(result["congruent"]) * study.calibration["replicates"]
+        if used + cost > budget:
+            break
+        round_ += 1
+        _stage_plan(study, f"@augment{round_}", "augmentation", points, 1)
+        batch.run(study, plans=[f"@augment{round_}"], on_event=on_event)
+        fit(study)
+        calibrate(study)
+        result = validate(study, on_event=on_event)
+        used += cost
+    result["augmentation_rounds"] = round_
+    result["augmentation_runs"] = used
+    return result
+
+
 def validate(study: Study, on_event=None) -> dict:
     """Run YADE at the picked points with replicates; compare with surrogate and lab; stored as ``validate``."""
     with Store(study.study_dir / "store.sqlite") as store:
@@ -168,19 +220,8 @@ def validate(study: Study, on_event=None) -> dict:
     if cal is None:
         raise StageOrderError(f"{study.path}: `dem-cal calibrate` first.")
     chosen = list(dict.fromkeys(study.calibration["verify"]))
-    scene_hash = study.scene.code_hash()
-    points, jobs, runs = [], [], {}
-    for p, name in enumerate(chosen):
-        pick = cal["picks"][name]
-        points.append({"point": p, "kind": name, "coded": pick["coded"], "natural": pick["natural"]})
-        for condition in study.conditions:
-            for rep in range(study.calibration["replicates"]):
-                spec = run_spec(study, pick["natural"], condition, rep, scene_hash)
-                jobs.append((p, condition.name, rep, spec["run_id"]))
-                runs[spec["run_id"]] = spec
-    with Store(study.study_dir / "store.sqlite") as store:
-        store.replace_plan(VALIDATE_PLAN, "verification", [f.name for f in study.factors],
-                           {"picks": chosen}, points, jobs, list(runs.values()))
+    picks = [(name, cal["picks"][name]["coded"], cal["picks"][name]["natural"]) for name in chosen]
+    jobs = _stage_plan(study, VALIDATE_PLAN, "verification", picks, study.calibration["replicates"])
     batch.run(study, plans=[VALIDATE_PLAN], on_event=on_event)
     frame = finished_runs(study, plans=[VALIDATE_PLAN])
     results = {}

@@ -167,7 +167,8 @@ def screen_cmd(study_file: Path, study_dir: Path | None) -> None:
     for response, r in res["responses"].items():
         methods = {c["method"] for c in r["conditions"].values()}
         click.echo(f"{response:28s} active: {', '.join(r['active']) or '-'}  ({'/'.join(sorted(methods))})")
-    click.echo(f"active factors (union): {', '.join(res['active_union']) or '-'}")
+    click.echo(f"active factors (union): {', '.join(res['active_union']) or '-'}"
+               + (f" (added by min_active: {', '.join(res['added_by_min_active'])})" if res["added_by_min_active"] else ""))
 
 
 @main.command("fit")
@@ -199,15 +200,20 @@ def calibrate_cmd(study_file: Path, study_dir: Path | None) -> None:
 @main.command("validate")
 @study_arg
 @study_dir_opt
+@click.option("--augment", is_flag=True, help="Add design points around a pick that fails, refit, retry.")
+@click.option("--budget", default=30, show_default=True, help="Most YADE runs --augment may add.")
 @_reported
-def validate_cmd(study_file: Path, study_dir: Path | None) -> None:
+def validate_cmd(study_file: Path, study_dir: Path | None, augment: bool = False, budget: int = 30) -> None:
     """Run YADE at the picked points (with replicates) and check pragmatic congruence."""
     st = study_mod.load_study(study_file, study_dir)
     on_event, close = _progress_printer()
     try:
-        res = calibration.validate(st, on_event=on_event)
+        res = (calibration.augment_and_validate(st, budget, on_event=on_event) if augment
+               else calibration.validate(st, on_event=on_event))
     finally:
         close()
+    if augment:
+        click.echo(f"augmentation: {res['augmentation_rounds']} rounds, {res['augmentation_runs']} runs")
     for name, r in res["points"].items():
         click.echo(f"{name}: {'congruent' if r['congruent'] else 'NOT congruent'}")
         for key, c in r["checks"].items():

@@ -14,7 +14,7 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
 from dem_cal.batch import run_dir_of  # noqa: E402
-from dem_cal.calibration import VALIDATE_PLAN  # noqa: E402
+from dem_cal.analysis import VALIDATE_PLAN  # noqa: E402
 from dem_cal.results import results_frame  # noqa: E402
 from dem_cal.store import Store  # noqa: E402
 from dem_cal.study import Study  # noqa: E402
@@ -34,6 +34,11 @@ class _Figures:
         data = base64.b64encode(buf.getvalue()).decode()
         self.parts.append(f'<figure><img alt="{html.escape(caption)}" src="data:image/png;base64,{data}">'
                           f"<figcaption>{html.escape(caption)}</figcaption></figure>")
+
+    def take(self) -> list[str]:
+        """The figures added since the last call, as HTML."""
+        parts, self.parts = self.parts, []
+        return parts
 
 
 def _table(frame: pd.DataFrame) -> str:
@@ -165,9 +170,8 @@ def report(study: Study) -> Path:
         sections.append(f"<details><summary>all {len(frame)} jobs</summary>{_table(frame[cols])}</details>")
     sections.append("<h2>Screening</h2>")
     if screen:
-        figs.parts = []
         _effects(figs, screen)
-        sections += figs.parts
+        sections += figs.take()
         sections.append(_table(pd.DataFrame([{"response": r, "active factors": ", ".join(v["active"])}
                                              for r, v in screen["responses"].items()])))
     else:
@@ -183,26 +187,23 @@ def report(study: Study) -> Path:
         sections.append(_table(quality))
         keys = [k for k in fitted["models"] if any(k.startswith(t.response + "@") for t in study.targets)] or \
             list(fitted["models"])[:3]
-        figs.parts = []
         _parity(figs, fitted, keys)
-        sections += figs.parts
+        sections += figs.take()
     else:
         sections.append("<p>not run (<code>dem-cal fit</code>)</p>")
     sections.append("<h2>Calibration</h2>")
     if cal:
-        figs.parts = []
         _fronts(figs, cal)
-        sections += figs.parts
+        sections += figs.take()
         sections.append(_table(pd.DataFrame([{"pick": k, "f1": p["f1"], **p["natural"], **p["predicted"]}
                                              for k, p in cal["picks"].items()])))
     else:
         sections.append("<p>not run (<code>dem-cal calibrate</code>)</p>")
     sections.append("<h2>Verification</h2>")
     if val:
-        figs.parts = []
         _verification(figs, val)
         _curves(figs, study, frame)
-        sections += figs.parts
+        sections += figs.take()
         rows = [{"pick": pick, "response": key, "lab": c["y_ref"], "Delta": c["delta"], "YADE mean": c["y_sim_mean"],
                  "surrogate": c["predicted"], "eps": c["eps"], "congruent": c["congruent"]}
                 for pick, res in val["points"].items() for key, c in res["checks"].items()]

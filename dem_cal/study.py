@@ -116,6 +116,8 @@ STUDY_SCHEMA: dict[str, Any] = {
             "properties": {
                 "plan": {"type": "string", "description": "the two-level plan to analyse (default: the first)"},
                 "level": {"type": "number", "exclusiveMinimum": 0.5, "exclusiveMaximum": 1, "default": 0.95},
+                "min_active": {"type": "integer", "minimum": 0, "default": 2,
+                               "description": "top the active factors up to this many by effect strength"},
             },
         },
         "surrogate": {
@@ -353,7 +355,7 @@ def load_study(path: str | os.PathLike, study_dir: str | os.PathLike | None = No
     executor = _check_executor(data.get("executor") or {})
     targets = [_load_target(source, path.parent, i, t, responses, conditions) for i, t in
                enumerate(data.get("targets") or [])]
-    screening = {"plan": None, "level": 0.95, **(data.get("screening") or {})}
+    screening = {"plan": None, "level": 0.95, "min_active": 2, **(data.get("screening") or {})}
     two_level = [p["name"] for p in plans if p["design"] in TWO_LEVEL_DESIGNS]
     if screening["plan"] is not None and screening["plan"] not in two_level:
         raise StudyError(source, "screening.plan", f"must name a two-level plan. Two-level plans: {two_level}.")

@@ -12,11 +12,11 @@ fixed:
   assumed_poisson_ratio: 0.22  # Malsburg granite, Rae et al. (2020)
 
 factors:
-  - {name: bond_tensile_strength_Pa, low: 5.0e+6, high: 4.0e+7, unit: Pa, log: true}
-  - {name: bond_shear_strength_Pa,   low: 1.0e+7, high: 8.0e+7, unit: Pa, log: true}
-  - {name: young_modulus_Pa,         low: 1.5e+10, high: 8.0e+10, unit: Pa, log: true}
-  - {name: stiffness_ratio,          low: 0.1,    high: 0.5,    unit: "-"}
-  - {name: friction_angle_rad,       low: 0.35,   high: 0.70,   unit: rad}
+  - {name: bond_tensile_strength_Pa, low: 8.0e+6, high: 3.0e+7, unit: Pa, log: true}
+  - {name: bond_shear_strength_Pa,   low: 2.0e+7, high: 8.0e+7, unit: Pa, log: true}
+  - {name: young_modulus_Pa,         low: 3.0e+10, high: 9.0e+10, unit: Pa, log: true}
+  - {name: stiffness_ratio,          low: 0.15,   high: 0.45,   unit: "-"}
+  - {name: friction_angle_rad,       low: 0.40,   high: 0.70,   unit: rad}
 
 conditions:
   - {name: D50_t20, diameter_m: 0.05, thickness_m: 0.02, loading_rate_m_s: 0.05}
@@ -24,7 +24,8 @@ conditions:
 responses: [tensile_strength_Pa, apparent_young_modulus_Pa, stiffness_N_m, peak_force_N, broken_bond_fraction]
 
 plans:
-  - {name: screen, design: plackett_burman}
+  - {name: screen, design: plackett_burman}        # 8 runs, resolution III
+  - {name: screen_fold, design: foldover, base: screen}  # +8 runs: resolution IV, 10 error dof
   - {name: rsm, design: central_composite, factors_from: screen, face: faced, center: 2}
 
 replicates: 1
@@ -32,12 +33,14 @@ seed: 7
 
 executor: {kind: local, jobs: 2, threads_per_job: 1, timeout_s: 900, retries: 1}
 
+screening: {plan: screen_fold, level: 0.95, min_active: 2}
+
 surrogate: {kind: polynomial, terms: screening, selection: backward, q2_threshold: 0.5}
 
 calibration:
   # the thesis's second objective: f2 = w2 * normalised wall time + (1 - w2) * broken-bond fraction
   second_objective: {w2: [0.25, 0.5, 0.75]}
-  verify: [min_f1, knee]
+  verify: [min_f1]
   replicates: 2
 
 targets:
