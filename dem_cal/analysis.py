@@ -46,15 +46,15 @@ def finished_runs(study: Study, plans: list[str] | None = None) -> pd.DataFrame:
     """Jobs whose run finished ok, one row per job (design in coded and SI units, responses).
 
     Without ``plans``: every plan but the verification runs, which judge the surrogates and
-    must not feed them (augmentation plans ``@augment*`` do feed them).
+    must not feed them (augmentation plans ``@augment*`` do feed them).  A run shared by two
+    plans (a foldover holds its base) counts once.
     """
     frame = results_frame(study)
     if frame.empty:
         return frame
     frame = frame[frame.status == "ok"]
-    if plans is not None:
-        return frame[frame.plan.isin(plans)]
-    return frame[frame.plan != VALIDATE_PLAN]
+    frame = frame[frame.plan.isin(plans)] if plans is not None else frame[frame.plan != VALIDATE_PLAN]
+    return frame.drop_duplicates("run_id")
 
 
 def coded_columns(study: Study, names: list[str]) -> list[str]:

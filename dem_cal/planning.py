@@ -63,7 +63,7 @@ class PlannedPlan:
 
 
 def run_spec(study: Study, values: dict, condition, replicate: int, scene_hash: str) -> dict:
-    """The run of a job: scene defaults < fidelity < fixed < condition < factor values."""
+    """The run of a job: scene defaults < fidelity < fixed < condition < factor values; seed + replicate."""
     params = {**study.scene.defaults(study.fidelity), **study.fixed, **condition.values, **values}
     seed = study.seed + replicate
     rid = run_id(study.scene.name, scene_hash, params, seed, study.fidelity)
@@ -117,7 +117,11 @@ def expand(study: Study, active: list[str] | None = None) -> list[PlannedPlan]:
         full = np.zeros((design.n_runs, len(space.names)))
         full[:, columns] = design.coded
         points, jobs, runs = [], [], {}
+        repeats: dict[tuple, int] = {}
         for p, (kind, coded_row, values) in enumerate(zip(design.point_kind, full, natural_values(study, full))):
+            # a point repeated in a plan (CCD centre points) is a seed replicate, not the same run again
+            repeat = repeats.get(tuple(coded_row.round(12)), 0)
+            repeats[tuple(coded_row.round(12))] = repeat + 1
             for name, value in values.items():
                 param = scene.parameters[name]
                 if not param.minimum <= value <= param.maximum:
@@ -129,7 +133,7 @@ def expand(study: Study, active: list[str] | None = None) -> list[PlannedPlan]:
                            "natural": values})
             for condition in study.conditions:
                 for rep in range(study.replicates):
-                    spec_run = run_spec(study, values, condition, rep, scene_hash)
+                    spec_run = run_spec(study, values, condition, rep + repeat * study.replicates, scene_hash)
                     jobs.append((p, condition.name, rep, spec_run["run_id"]))
                     runs[spec_run["run_id"]] = spec_run
         out.append(PlannedPlan(spec["name"], design, points, jobs, list(runs.values())))

@@ -18,6 +18,7 @@ from dem_cal.analysis import VALIDATE_PLAN  # noqa: E402
 from dem_cal.results import results_frame  # noqa: E402
 from dem_cal.store import Store  # noqa: E402
 from dem_cal.study import Study  # noqa: E402
+from surrogates import design_matrix, parse_terms  # noqa: E402
 
 
 class _Figures:
@@ -81,6 +82,35 @@ def _parity(fig_set: _Figures, fitted: dict, keys: list[str]) -> None:
         ax.tick_params(labelsize=7)
         ax.legend(fontsize=6)
     fig_set.add(fig, "surrogate_parity", "Surrogates: predicted against simulated (fitted and leave-one-out)")
+
+
+def _surfaces(fig_set: _Figures, fitted: dict, keys: list[str]) -> None:
+    """Response surface of each polynomial over its first two factors (the others at their centre)."""
+    keys = [k for k in keys if "coef" in fitted["models"][k]]
+    if not keys:
+        return
+    fig, axes = plt.subplots(1, len(keys), figsize=(3.4 * len(keys), 3.0), squeeze=False)
+    grid = np.linspace(-1, 1, 41)
+    for ax, key in zip(axes[0], keys):
+        m = fitted["models"][key]
+        factors = m["factors"]
+        terms = parse_terms(m["terms"][1:], factors)
+        if len(factors) == 1:
+            ax.plot(grid, design_matrix(grid[:, None], terms) @ np.array(m["coef"]))
+            ax.set_xlabel(f"coded {factors[0]}", fontsize=7)
+        else:
+            a, b = np.meshgrid(grid, grid)
+            X = np.zeros((a.size, len(factors)))
+            X[:, 0], X[:, 1] = a.ravel(), b.ravel()
+            z = (design_matrix(X, terms) @ np.array(m["coef"])).reshape(a.shape)
+            cs = ax.contourf(a, b, z, levels=12, cmap="viridis")
+            fig.colorbar(cs, ax=ax).ax.tick_params(labelsize=6)
+            ax.set_xlabel(f"coded {factors[0]}", fontsize=7)
+            ax.set_ylabel(f"coded {factors[1]}", fontsize=7)
+        ax.set_title(key, fontsize=8)
+        ax.tick_params(labelsize=7)
+    fig_set.add(fig, "response_surfaces", "Response surfaces over the first two factors of each model "
+                "(other factors at their centre)")
 
 
 def _fronts(fig_set: _Figures, cal: dict) -> None:
@@ -188,6 +218,7 @@ def report(study: Study) -> Path:
         keys = [k for k in fitted["models"] if any(k.startswith(t.response + "@") for t in study.targets)] or \
             list(fitted["models"])[:3]
         _parity(figs, fitted, keys)
+        _surfaces(figs, fitted, keys)
         sections += figs.take()
     else:
         sections.append("<p>not run (<code>dem-cal fit</code>)</p>")

@@ -44,8 +44,8 @@ def test_augmented_plan_reuses_the_runs_of_its_base(tmp_path):
     result = plan(study)
     assert result.plans == {"ff": 4, "ccd": 10}
     assert result.jobs == (4 + 10) * 2
-    # the two centre points are one run per replicate; the 4 base points are shared
-    assert result.runs == (4 + 4 + 1) * 2
+    # the 4 base points are shared; the two centre points are seed replicates of each other
+    assert result.runs == (4 + 4 + 2) * 2
     again = plan(study)  # idempotent
     assert again.runs == result.runs
     with Store(study.study_dir / "store.sqlite") as store:
