@@ -2,8 +2,9 @@
 
 1. pick hidden values of 5 factors inside their bounds and run YADE there: its responses
    become the "lab" targets;
-2. calibrate from scratch with the method (Plackett-Burman screen, face-centred CCD on the
-   active factors, surrogates, weighted sweep + NSGA-II, verification runs);
+2. calibrate from scratch with the method (Plackett-Burman screen and its foldover, 16 runs;
+   face-centred CCD on the active factors; surrogates; weighted sweep + NSGA-II; one
+   verification run);
 3. print the number of YADE runs used, whether the verified point is congruent, and the
    error of each recovered factor (factors the targets do not depend on cannot be recovered:
    the screening says which).
@@ -26,7 +27,8 @@ sys.path.insert(0, str(ROOT))
 
 from dem_cal import load_study, plan, run, try_scene  # noqa: E402
 from dem_cal.analysis import fit, screen  # noqa: E402
-from dem_cal.calibration import calibrate, validate  # noqa: E402
+from dem_cal.store import Store  # noqa: E402
+from dem_cal.calibration import augment_and_validate, calibrate  # noqa: E402
 
 FACTORS = [
     {"name": "bond_tensile_strength_Pa", "low": 5.0e6, "high": 4.0e7, "unit": "Pa", "log": True},
@@ -50,6 +52,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--fidelity", default="default")
     ap.add_argument("--keep", action="store_true")
+    ap.add_argument("--augment-budget", type=int, default=0,
+                    help="YADE runs `validate --augment` may add when the first verification fails")
     args = ap.parse_args()
     folder = Path(tempfile.mkdtemp(prefix="dem-cal-twin-"))
     hidden = {f["name"]: natural(f, c) for f, c in zip(FACTORS, HIDDEN_CODED)}
@@ -61,8 +65,10 @@ def main() -> None:
         "name": "twin", "scene": "brazilian", "fidelity": args.fidelity, "factors": FACTORS,
         "responses": TARGETS + ["peak_force_N"],
         "plans": [{"name": "screen", "design": "plackett_burman"},
+                  {"name": "fold", "design": "foldover", "base": "screen"},
                   {"name": "rsm", "design": "central_composite", "factors_from": "screen", "face": "faced",
                    "center": 1}],
+        "screening": {"plan": "fold"},
         "seed": 21, "executor": {"jobs": 2, "timeout_s": 1800, "retries": 0},
         "calibration": {"verify": ["min_f1"], "replicates": 1},
         "targets": [{"response": r, "value": lab["responses"][r], "tolerance": 0.1} for r in TARGETS],
@@ -78,8 +84,12 @@ def main() -> None:
     fitted = fit(study)
     for key, m in fitted["models"].items():
         print(f"  surrogate {key}: Q2 {m['q2']:.3f}")
-    cal = calibrate(study)
-    val = validate(study)
+    calibrate(study)
+    val = augment_and_validate(study, args.augment_budget)
+    with Store(study.study_dir / "store.sqlite") as store:
+        cal = store.analysis("calibrate")
+    if val.get("augmentation_rounds"):
+        print(f"augmentation: {val['augmentation_rounds']} rounds, {val['augmentation_runs']} runs")
     runs = sum(len(p.read_text().splitlines()) for p in (study.study_dir / "runs").glob("*/invocations.log"))
     pick = val["points"]["min_f1"]
     print(f"YADE runs: {runs} for the calibration + 1 for the hidden point")
