@@ -27,7 +27,7 @@ from dem_cal.errors import DemCalError
 from dem_cal.results import results_frame
 from dem_cal.store import Store
 from dem_cal.study import TWO_LEVEL_DESIGNS, Study
-from surrogates import PolynomialSurface, standard_terms
+from surrogates import PolynomialSurface, sobol_indices, standard_terms
 
 WALL_TIME = "wall_time_s"
 MIN_ANOVA_DOF = 3  # below this, t-tests have too little power: Lenth's method instead
@@ -223,6 +223,7 @@ def quality(s: Surrogate, folds: int) -> dict:
     if isinstance(s.model, PolynomialSurface) and n >= 4:
         gp_loo = cross_val_predict(_kriging(len(s.factors)), s.X, s.y, cv=LeaveOneOut())
         out["kriging_q2"] = _q2(s.y, gp_loo)
+    out["sobol"] = sobol_indices(s.model.predict, s.factors, n=512)
     return out
 
 

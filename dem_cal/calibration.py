@@ -10,6 +10,8 @@ real YADE at the picked points (with replicates) and checks pragmatic congruence
 """
 from __future__ import annotations
 
+from typing import Callable
+
 import numpy as np
 
 from dem_cal import batch
@@ -70,7 +72,7 @@ class Objectives:
         self.factors = [f.name for f in study.factors if any(f.name in s.factors for s in self.models.values())]
         self.y_bar = np.array([np.mean(t.values_si) for t, _ in self.pairs])
         self.labels = [f"eps[{t.response}@{c}]" for t, c in self.pairs]
-        walls = finished_runs(study)[WALL_TIME].astype(float)
+        walls = frame[WALL_TIME].astype(float)
         self.wall_scale = float(walls.max()) if len(walls) else 1.0
 
     def predict(self, response: str, condition: str, X: np.ndarray) -> np.ndarray:
@@ -95,7 +97,7 @@ class Objectives:
         wall = self.predict(WALL_TIME, c, X) / self.wall_scale
         return w2 * wall + (1 - w2) * self.predict("broken_bond_fraction", c, X)
 
-    def problems(self) -> dict[str, callable]:
+    def problems(self) -> dict[str, Callable[[np.ndarray], np.ndarray]]:
         """Named objective vectors: (f1, f2) per w2 when a second objective is asked, else the eps_j."""
         second = self.study.calibration["second_objective"]
         if second:
@@ -113,7 +115,8 @@ def calibrate(study: Study) -> dict:
     lower, upper = -np.ones(k), np.ones(k)
     cal = study.calibration
     fronts, candidates, picks = {}, [], {}
-    for name, F in obj.problems().items():
+    problems = obj.problems()
+    for name, F in problems.items():
         sweep = weighted_sweep(F, lower, upper, n_weights=cal["weights"], seed=cal["nsga2"]["seed"])
         ga = nsga2(F, lower, upper, **cal["nsga2"])
         X = np.vstack([sweep.pareto_X, ga.pareto_X])
@@ -141,6 +144,7 @@ def calibrate(study: Study) -> dict:
         picked[name] = {"coded": dict(zip([g.name for g in study.factors], full[0].tolist())),
                         "natural": natural_values(study, full)[0], "eps": dict(zip(obj.labels, e.tolist())),
                         "f1": float(l2_error(e)),
+                        "objectives": {n: F(x[None, :])[0].tolist() for n, F in problems.items()},
                         "predicted": {f"{t.response}@{c}": float(obj.predict(t.response, c, x[None, :])[0])
                                       for t, c in obj.pairs}}
     out = {"factors": obj.factors, "labels": obj.labels, "fronts": fronts, "picks": picked,

@@ -18,6 +18,7 @@ from dem_cal.analysis import VALIDATE_PLAN  # noqa: E402
 from dem_cal.results import results_frame  # noqa: E402
 from dem_cal.store import Store  # noqa: E402
 from dem_cal.study import Study  # noqa: E402
+from doe.screening import half_normal_quantiles  # noqa: E402
 from surrogates import design_matrix, parse_terms  # noqa: E402
 
 
@@ -48,8 +49,8 @@ def _table(frame: pd.DataFrame) -> str:
 
 def _effects(fig_set: _Figures, screen: dict) -> None:
     responses = list(screen["responses"])
-    fig, axes = plt.subplots(1, len(responses), figsize=(3.2 * len(responses), 3.0), squeeze=False)
-    for ax, response in zip(axes[0], responses):
+    fig, axes = plt.subplots(2, len(responses), figsize=(3.2 * len(responses), 6.0), squeeze=False)
+    for ax, hn, response in zip(axes[0], axes[1], responses):
         conds = screen["responses"][response]["conditions"]
         if not conds:
             continue
@@ -57,6 +58,14 @@ def _effects(fig_set: _Figures, screen: dict) -> None:
         names = list(res["effects"])
         values = np.array([res["effects"][n] for n in names])
         active = [n in res["active"] for n in names]
+        order = np.argsort(np.abs(values))
+        hn.scatter(half_normal_quantiles(len(values)), np.abs(values)[order],
+                   c=["tab:red" if active[i] else "tab:gray" for i in order], s=18)
+        for q, i in zip(half_normal_quantiles(len(values)), order):
+            hn.annotate(names[i], (q, abs(values[i])), fontsize=5)
+        hn.set_xlabel("half-normal quantile", fontsize=7)
+        hn.set_ylabel("|effect|", fontsize=7)
+        hn.tick_params(labelsize=6)
         ax.barh(names, np.abs(values), color=["tab:red" if a else "tab:gray" for a in active])
         if res["method"] == "lenth":
             ax.axvline(res["margin_of_error"], ls="--", c="k", lw=0.8, label="Lenth ME")
@@ -64,14 +73,20 @@ def _effects(fig_set: _Figures, screen: dict) -> None:
         ax.set_title(f"{response}\n({res['method']})", fontsize=8)
         ax.tick_params(labelsize=7)
         ax.set_xlabel("|main effect|", fontsize=7)
-    fig_set.add(fig, "screen_effects", "Screening: absolute main effects per response (red: active)")
+    fig_set.add(fig, "screen_effects", "Screening: absolute main effects per response and their half-normal "
+                "plot (red: active)")
 
 
 def _parity(fig_set: _Figures, fitted: dict, keys: list[str]) -> None:
-    fig, axes = plt.subplots(1, len(keys), figsize=(3.2 * len(keys), 3.0), squeeze=False)
-    for ax, key in zip(axes[0], keys):
+    fig, axes = plt.subplots(2, len(keys), figsize=(3.2 * len(keys), 6.0), squeeze=False)
+    for ax, res_ax, key in zip(axes[0], axes[1], keys):
         m = fitted["models"][key]
         obs, fit, loo = map(np.asarray, (m["observed"], m["fitted"], m["loo_prediction"]))
+        res_ax.scatter(fit, obs - fit, s=14)
+        res_ax.axhline(0, color="k", lw=0.7)
+        res_ax.set_xlabel("fitted", fontsize=7)
+        res_ax.set_ylabel("residual (YADE - fitted)", fontsize=7)
+        res_ax.tick_params(labelsize=7)
         ax.scatter(obs, fit, s=14, label="fitted")
         ax.scatter(obs, loo, s=14, marker="x", label="leave-one-out")
         lo, hi = min(obs.min(), fit.min()), max(obs.max(), fit.max())
@@ -81,7 +96,8 @@ def _parity(fig_set: _Figures, fitted: dict, keys: list[str]) -> None:
         ax.set_ylabel("surrogate", fontsize=7)
         ax.tick_params(labelsize=7)
         ax.legend(fontsize=6)
-    fig_set.add(fig, "surrogate_parity", "Surrogates: predicted against simulated (fitted and leave-one-out)")
+    fig_set.add(fig, "surrogate_parity", "Surrogates: predicted against simulated (fitted and leave-one-out), "
+                "and residuals against fitted")
 
 
 def _surfaces(fig_set: _Figures, fitted: dict, keys: list[str]) -> None:
@@ -126,10 +142,9 @@ def _fronts(fig_set: _Figures, cal: dict) -> None:
         labels = ["f1", "f2"] if name.startswith("f1_f2") else cal["labels"][:2]
         ax.set_xlabel(labels[0], fontsize=8)
         ax.set_ylabel(labels[1], fontsize=8)
-        if not name.startswith("f1_f2"):
-            for pick, p in cal["picks"].items():
-                e = list(p["eps"].values())
-                ax.scatter(e[0], e[1], marker="*", s=120, edgecolor="k", label=pick)
+        for pick, p in cal["picks"].items():
+            f = p["objectives"][name]
+            ax.scatter(f[0], f[1], marker="*", s=120, edgecolor="k", label=pick)
         ax.legend(fontsize=6)
         ax.set_title(name, fontsize=8)
         fig_set.add(fig, f"pareto_{name}".replace("=", "_"), f"Pareto front {name}: weighted sweep and NSGA-II")
@@ -215,6 +230,12 @@ def report(study: Study) -> Path:
                                  "lack-of-fit p": (m.get("lack_of_fit") or {}).get("p_value")}
                                 for k, m in fitted["models"].items()])
         sections.append(_table(quality))
+        sobol = pd.DataFrame([{"model": k, **{f"S1 {f}": v for f, v in m["sobol"].get("S1", {}).items()},
+                               **{f"ST {f}": v for f, v in m["sobol"].get("ST", {}).items()}}
+                              for k, m in fitted["models"].items() if "sobol" in m])
+        if len(sobol):
+            sections.append("<p>Sobol indices on the surrogates (SALib, coded box): first order S1, total ST</p>")
+            sections.append(_table(sobol))
         keys = [k for k in fitted["models"] if any(k.startswith(t.response + "@") for t in study.targets)] or \
             list(fitted["models"])[:3]
         _parity(figs, fitted, keys)

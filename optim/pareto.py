@@ -48,7 +48,7 @@ def simplex_weights(m: int, n: int, seed: int = 0) -> np.ndarray:
     if m == 2:
         w = np.linspace(0.0, 1.0, n)
         return np.column_stack([w, 1 - w])
-    u = qmc.Sobol(m, seed=seed).random(n)
+    u = qmc.Sobol(m, rng=np.random.default_rng(seed)).random(n)
     e = -np.log(np.clip(u, 1e-12, 1.0))  # exponential spacings -> uniform on the simplex
     return e / e.sum(axis=1, keepdims=True)
 

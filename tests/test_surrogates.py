@@ -73,3 +73,23 @@ def test_user_terms_and_estimator_api():
 def test_bad_parameters_say_what_and_how(kwargs, X, words):
     with pytest.raises(ValueError, match=words):
         PolynomialSurface(**kwargs).fit(X, np.arange(len(X), dtype=float))
+
+
+def test_sobol_indices_of_the_ishigami_function():
+    """Known answer (Ishigami & Homma 1990): S1 = (0.314, 0.442, 0), ST = (0.558, 0.442, 0.244)."""
+    from SALib.test_functions import Ishigami
+
+    from surrogates import sobol_indices
+
+    res = sobol_indices(Ishigami.evaluate, ["a", "b", "c"], n=4096, seed=1, bounds=[(-np.pi, np.pi)] * 3)
+    np.testing.assert_allclose(list(res["S1"].values()), [0.314, 0.442, 0.0], atol=0.03)
+    np.testing.assert_allclose(list(res["ST"].values()), [0.558, 0.442, 0.244], atol=0.03)
+
+
+def test_sobol_indices_of_a_fitted_surface():
+    from surrogates import sobol_indices
+
+    x = ccd(2)
+    model = PolynomialSurface("linear").fit(x, 3 * x[:, 0])
+    res = sobol_indices(model.predict, ["a", "b"], n=256)
+    assert res["ST"]["a"] == pytest.approx(1.0, abs=0.02) and res["ST"]["b"] == pytest.approx(0.0, abs=0.02)
