@@ -121,10 +121,6 @@ class Store:
         return json.loads(row[0]) if row else None
 
     # runs ------------------------------------------------------------------
-    def run(self, run_id: str) -> dict | None:
-        row = self.db.execute("SELECT * FROM runs WHERE run_id=?", (run_id,)).fetchone()
-        return _run_row(row) if row else None
-
     def runs_of(self, plans: Iterable[str] | None = None) -> list[dict]:
         """Runs needed by the given plans (all plans when None), each once."""
         query = "SELECT DISTINCT r.* FROM runs r JOIN jobs j ON j.run_id = r.run_id"

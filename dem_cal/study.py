@@ -227,9 +227,6 @@ class Study:
     calibration: dict = field(default_factory=dict)
     raw: dict = field(repr=False, default_factory=dict)
 
-    def factor(self, name: str) -> Factor:
-        return next(f for f in self.factors if f.name == name)
-
     def plan(self, name: str) -> dict:
         return next(p for p in self.plans if p["name"] == name)
 
