@@ -127,7 +127,7 @@ STUDY_SCHEMA: dict[str, Any] = {
                 "terms": {"oneOf": [{"enum": ["screening", "linear", "interaction", "quadratic"]},
                                     {"type": "array", "items": {"type": "string"}, "minItems": 1}],
                           "default": "screening"},
-                "selection": {"enum": ["backward", None], "default": "backward"},
+                "selection": {"enum": ["backward", "aic", None], "default": "backward"},
                 "q2_threshold": {"type": "number", "maximum": 1, "default": 0.5},
                 "folds": {"type": "integer", "minimum": 2, "default": 5},
             },

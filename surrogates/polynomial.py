@@ -6,7 +6,8 @@
 ``LinearRegression``), and keeps the numbers a response-surface user judges a
 model by: coefficients with standard errors and p-values, R^2, adjusted R^2,
 predicted R^2 (Q^2 from PRESS, through the hat matrix), RMSE, and prediction
-intervals.  ``selection="backward"`` drops terms by p-value, keeping the
+intervals.  ``selection="backward"`` drops terms by p-value and
+``selection="aic"`` by Akaike's criterion n ln(SSE/n) + 2p, both keeping the
 hierarchy (a term stays while a higher term containing it stays).
 """
 from __future__ import annotations
@@ -96,8 +97,8 @@ class PolynomialSurface(RegressorMixin, BaseEstimator):
         return names
 
     def fit(self, X, y) -> "PolynomialSurface":
-        if self.selection not in (None, "backward"):
-            raise ValueError(f"The 'selection' parameter of PolynomialSurface must be None or 'backward'. "
+        if self.selection not in (None, "backward", "aic"):
+            raise ValueError(f"The 'selection' parameter of PolynomialSurface must be None, 'backward' or 'aic'. "
                              f"Got {self.selection!r} instead.")
         if not 0 < self.alpha_to_remove < 1:
             raise ValueError(f"The 'alpha_to_remove' parameter must be in (0, 1). Got {self.alpha_to_remove!r}.")
@@ -107,15 +108,30 @@ class PolynomialSurface(RegressorMixin, BaseEstimator):
         terms = (standard_terms(X.shape[1], self.terms) if isinstance(self.terms, str)
                  else parse_terms(self.terms, names))
         self._fit_terms(X, y, terms)
-        while self.selection == "backward":
+        while self.selection is not None:
             removable = [k for k, t in enumerate(self.terms_) if t and not any(
                 o != t and _contains(o, t) for o in self.terms_)]
             if not removable:
                 break
-            worst = max(removable, key=lambda k: self.p_values_[k])
-            if not self.p_values_[worst] > self.alpha_to_remove:
+            if self.selection == "backward":
+                worst = max(removable, key=lambda k: self.p_values_[k])
+                if not self.p_values_[worst] > self.alpha_to_remove:
+                    break
+                self._fit_terms(X, y, [t for k, t in enumerate(self.terms_) if k != worst])
+                continue
+            current = self.aic_
+            kept = list(self.terms_)
+            trials = {k: [t for j, t in enumerate(kept) if j != k] for k in removable}
+            scores = {}
+            for k, reduced in trials.items():
+                self._fit_terms(X, y, reduced)
+                scores[k] = self.aic_
+            best = min(scores, key=scores.get)
+            if scores[best] < current:
+                self._fit_terms(X, y, trials[best])
+            else:
+                self._fit_terms(X, y, kept)
                 break
-            self._fit_terms(X, y, [t for k, t in enumerate(self.terms_) if k != worst])
         self.term_names_ = [term_name(t, names) for t in self.terms_]
         return self
 
@@ -148,6 +164,7 @@ class PolynomialSurface(RegressorMixin, BaseEstimator):
         self.adj_r2_ = 1 - (sse / dof) / (sst / (n - 1)) if dof > 0 and sst > 0 else np.nan
         self.q2_ = 1 - press / sst if sst > 0 else np.nan
         self.rmse_ = float(np.sqrt(sse / n))
+        self.aic_ = n * np.log(max(sse, 1e-300) / n) + 2 * p
         self.press_ = press
         self.leverage_ = leverage
         self._xtx_inv = xtx_inv

@@ -56,6 +56,16 @@ def test_backward_selection_keeps_the_true_terms_and_the_hierarchy():
     assert "c^2" not in model.term_names_ and "a*b" not in model.term_names_
 
 
+def test_aic_selection_drops_the_noise_terms():
+    rng = np.random.default_rng(5)
+    x = np.vstack([ccd()] * 2)
+    y = truth(x) + rng.normal(0, 0.05, len(x))
+    full = PolynomialSurface("quadratic", factor_names=["a", "b", "c"]).fit(x, y)
+    model = PolynomialSurface("quadratic", factor_names=["a", "b", "c"], selection="aic").fit(x, y)
+    assert {"a", "b", "c", "a*c", "b^2"} <= set(model.term_names_)
+    assert len(model.term_names_) < len(full.term_names_) and model.aic_ < full.aic_
+
+
 def test_user_terms_and_estimator_api():
     x = ccd(2)
     model = PolynomialSurface(["a", "b", "a*b"], factor_names=["a", "b"]).fit(x, 1 + x[:, 0] * x[:, 1])
