@@ -42,6 +42,19 @@ study_dir_opt = click.option("--study-dir", type=click.Path(file_okay=False, pat
                              help="Store and run directories (default: from the study file).")
 
 
+def study_command(name: str):
+    """Register a stage command: STUDY_FILE and --study-dir, errors reported, the study loaded once."""
+
+    def register(fn):
+        @wraps(fn)
+        def callback(study_file: Path, study_dir: Path | None, **options):
+            return fn(study_mod.load_study(study_file, study_dir), **options)
+
+        return main.command(name)(study_arg(study_dir_opt(_reported(callback))))
+
+    return register
+
+
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="dem-cal")
 def main() -> None:
@@ -51,13 +64,9 @@ def main() -> None:
     """
 
 
-@main.command("plan")
-@study_arg
-@study_dir_opt
-@_reported
-def plan_cmd(study_file: Path, study_dir: Path | None) -> None:
+@study_command("plan")
+def plan_cmd(st: study_mod.Study) -> None:
     """Build the design plans of STUDY_FILE and write them to the store."""
-    st = study_mod.load_study(study_file, study_dir)
     res = planning.plan(st)
     for name, n in res.plans.items():
         info = res.info[name]
@@ -95,16 +104,12 @@ def _progress_printer():
     return on_event, close
 
 
-@main.command("run")
-@study_arg
-@study_dir_opt
+@study_command("run")
 @click.option("--plan", "plans", multiple=True, help="Only this plan (repeatable; default: all).")
 @click.option("--retry-failed", is_flag=True, help="Run failed runs again too.")
 @click.option("--wait", is_flag=True, help="Queue behind another `dem-cal run` of this study instead of refusing.")
-@_reported
-def run_cmd(study_file: Path, study_dir: Path | None, plans: tuple[str, ...], retry_failed: bool, wait: bool) -> None:
+def run_cmd(st: study_mod.Study, plans: tuple[str, ...], retry_failed: bool, wait: bool) -> None:
     """Run every missing YADE run of STUDY_FILE (resumes after a kill)."""
-    st = study_mod.load_study(study_file, study_dir)
     unknown = [p for p in plans if p not in {x["name"] for x in st.plans}]
     if unknown:
         raise study_mod.StudyError(str(st.path), "plans", f"no plan named {unknown[0]!r}.")
@@ -119,14 +124,10 @@ def run_cmd(study_file: Path, study_dir: Path | None, plans: tuple[str, ...], re
         sys.exit(EXIT_RUNS_FAILED)
 
 
-@main.command("status")
-@study_arg
-@study_dir_opt
+@study_command("status")
 @click.option("--json", "as_json", is_flag=True, help="Machine-readable output.")
-@_reported
-def status_cmd(study_file: Path, study_dir: Path | None, as_json: bool) -> None:
+def status_cmd(st: study_mod.Study, as_json: bool) -> None:
     """Counts of runs by state and a table of the jobs of STUDY_FILE."""
-    st = study_mod.load_study(study_file, study_dir)
     s = results.status(st)
     if as_json:
         runs = s.table.astype(object).where(s.table.notna(), None).to_dict(orient="records")
@@ -142,27 +143,19 @@ def status_cmd(study_file: Path, study_dir: Path | None, as_json: bool) -> None:
     click.echo(with_pd.to_string(index=False, float_format=lambda v: f"{v:.4g}"))
 
 
-@main.command("export")
-@study_arg
-@study_dir_opt
+@study_command("export")
 @click.option("-o", "--output", type=click.Path(dir_okay=False, path_type=Path), required=True,
               help="Output file (.csv or .parquet).")
 @click.option("--format", "fmt", type=click.Choice(["csv", "parquet"]), default=None)
-@_reported
-def export_cmd(study_file: Path, study_dir: Path | None, output: Path, fmt: str | None) -> None:
+def export_cmd(st: study_mod.Study, output: Path, fmt: str | None) -> None:
     """Write the design and the responses of STUDY_FILE as CSV or Parquet."""
-    st = study_mod.load_study(study_file, study_dir)
     path = results.export(st, output, fmt)
     click.echo(f"wrote {path}")
 
 
-@main.command("screen")
-@study_arg
-@study_dir_opt
-@_reported
-def screen_cmd(study_file: Path, study_dir: Path | None) -> None:
+@study_command("screen")
+def screen_cmd(st: study_mod.Study) -> None:
     """Main effects and active factors per response from the screening plan."""
-    st = study_mod.load_study(study_file, study_dir)
     res = analysis.screen(st)
     for response, r in res["responses"].items():
         methods = {c["method"] for c in r["conditions"].values()}
@@ -171,41 +164,29 @@ def screen_cmd(study_file: Path, study_dir: Path | None) -> None:
                + (f" (added by min_active: {', '.join(res['added_by_min_active'])})" if res["added_by_min_active"] else ""))
 
 
-@main.command("fit")
-@study_arg
-@study_dir_opt
-@_reported
-def fit_cmd(study_file: Path, study_dir: Path | None) -> None:
+@study_command("fit")
+def fit_cmd(st: study_mod.Study) -> None:
     """Fit one surrogate per response and condition, with its quality numbers."""
-    st = study_mod.load_study(study_file, study_dir)
     res = analysis.fit(st)
     for key, m in res["models"].items():
         click.echo(f"{key:40s} runs {m['runs']:3d}  R2 {m.get('r2', float('nan')):7.3f}  "
                    f"Q2 {m.get('q2', float('nan')):7.3f}  Kriging Q2 {m.get('kriging_q2', float('nan')):7.3f}")
 
 
-@main.command("calibrate")
-@study_arg
-@study_dir_opt
-@_reported
-def calibrate_cmd(study_file: Path, study_dir: Path | None) -> None:
+@study_command("calibrate")
+def calibrate_cmd(st: study_mod.Study) -> None:
     """Pareto sets of the calibration errors on the surrogates, and the picked points."""
-    st = study_mod.load_study(study_file, study_dir)
     res = calibration.calibrate(st)
     for name, pick in res["picks"].items():
         values = ", ".join(f"{k}={v:.4g}" for k, v in pick["natural"].items())
         click.echo(f"{name:7s} f1={pick['f1']:.4f}  {values}")
 
 
-@main.command("validate")
-@study_arg
-@study_dir_opt
+@study_command("validate")
 @click.option("--augment", is_flag=True, help="Add design points around a pick that fails, refit, retry.")
 @click.option("--budget", default=30, show_default=True, help="Most YADE runs --augment may add.")
-@_reported
-def validate_cmd(study_file: Path, study_dir: Path | None, augment: bool = False, budget: int = 30) -> None:
+def validate_cmd(st: study_mod.Study, augment: bool = False, budget: int = 30) -> None:
     """Run YADE at the picked points (with replicates) and check pragmatic congruence."""
-    st = study_mod.load_study(study_file, study_dir)
     on_event, close = _progress_printer()
     try:
         res = (calibration.augment_and_validate(st, budget, on_event=on_event) if augment
@@ -221,13 +202,9 @@ def validate_cmd(study_file: Path, study_dir: Path | None, augment: bool = False
                        f"surrogate {c['predicted']:.4g}")
 
 
-@main.command("report")
-@study_arg
-@study_dir_opt
-@_reported
-def report_cmd(study_file: Path, study_dir: Path | None) -> None:
+@study_command("report")
+def report_cmd(st: study_mod.Study) -> None:
     """Write the HTML report (figures embedded) of STUDY_FILE."""
-    st = study_mod.load_study(study_file, study_dir)
     click.echo(f"wrote {report_mod.report(st)}")
 
 
