@@ -257,7 +257,8 @@ def scenes_cmd(as_json: bool) -> None:
         click.echo(f"{d.name}: {d.summary}")
         click.echo("  parameters:")
         for p in d.parameters.values():
-            click.echo(f"    {p.name:28s} {p.unit:7s} default {p.default:<10g} [{p.minimum:g}, {p.maximum:g}]  ({p.role})")
+            allowed = f"[{p.minimum:g}, {p.maximum:g}]" if p.kind != "file" else f"file in {p.folder} or a path"
+            click.echo(f"    {p.name:28s} {p.unit:7s} default {p.default!s:<10} {allowed}  ({p.role})")
         click.echo("  responses:")
         for name, r in d.responses.items():
             click.echo(f"    {name:28s} {r['unit']:7s} {r.get('doc', '')}")

@@ -16,6 +16,7 @@ import numpy as np
 
 import doe
 from dem_cal.errors import StudyError
+from dem_cal.scenes import SceneDeclaration
 from dem_cal.store import Store
 from dem_cal.study import Study
 
@@ -25,6 +26,12 @@ def run_id(scene: str, scene_hash: str, params: dict, seed: int, fidelity: str) 
     canonical = json.dumps({"scene": scene, "scene_hash": scene_hash, "params": params, "seed": int(seed),
                             "fidelity": fidelity}, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(canonical.encode()).hexdigest()[:16]
+
+
+def scene_run_id(scene: SceneDeclaration, scene_hash: str, params: dict, seed: int, fidelity: str) -> str:
+    """``run_id`` with each file parameter identified by its content too: editing the file makes new runs."""
+    hashed = {**params, **{n: f"{params[n]}@sha256:{d}" for n, d in scene.file_digests(params).items()}}
+    return run_id(scene.name, scene_hash, hashed, seed, fidelity)
 
 
 def build_design(spec: dict, earlier: dict[str, doe.Design]) -> doe.Design:
@@ -66,7 +73,7 @@ def run_spec(study: Study, values: dict, condition, replicate: int, scene_hash: 
     """The run of a job: scene defaults < fidelity < fixed < condition < factor values; seed + replicate."""
     params = {**study.scene.defaults(study.fidelity), **study.fixed, **condition.values, **values}
     seed = study.seed + replicate
-    rid = run_id(study.scene.name, scene_hash, params, seed, study.fidelity)
+    rid = scene_run_id(study.scene, scene_hash, params, seed, study.fidelity)
     return {"run_id": rid, "scene": study.scene.name, "scene_hash": scene_hash, "params": params, "seed": seed,
             "fidelity": study.fidelity}
 

@@ -23,15 +23,22 @@ _IMPORT = re.compile(r"^\s*(?:import|from)\s+([A-Za-z_][A-Za-z0-9_]*)", re.MULTI
 class Parameter:
     name: str
     unit: str
-    default: float
-    minimum: float
-    maximum: float
-    kind: str  # "float" or "int"
+    default: float | str
+    minimum: float | None
+    maximum: float | None
+    kind: str  # "float", "int" or "file"
     role: str
     doc: str
+    folder: Path | None = None  # where a "file" parameter's shipped files live
 
-    def check(self, value: object, source: str, key_path: str) -> float | int:
-        """Return the value as the declared type, or raise StudyError naming the rule."""
+    def check(self, value: object, source: str, key_path: str, base: Path | None = None) -> float | int | str:
+        """Return the value as the declared type, or raise StudyError naming the rule.
+
+        A "file" value is a shipped file's name (in the scene's folder for it) or a
+        path relative to ``base`` (the study file's folder), returned absolute.
+        """
+        if self.kind == "file":
+            return self._check_file(value, source, key_path, base)
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise StudyError(source, key_path, f"'{self.name}' must be a number in {self.unit}. Got {value!r}.")
         if value != value or value in (float("inf"), float("-inf")):
@@ -45,6 +52,22 @@ class Parameter:
             return int(value)
         return float(value)
 
+    def _check_file(self, value: object, source: str, key_path: str, base: Path | None) -> str:
+        if not isinstance(value, str) or not value.strip():
+            raise StudyError(source, key_path, f"'{self.name}' must be a file name or path. Got {value!r}.")
+        if self.folder is not None and (self.folder / value).is_file() and "/" not in value:
+            return value
+        path = Path(value) if base is None else base / value
+        if not path.is_file():
+            shipped = sorted(p.name for p in self.folder.iterdir()) if self.folder and self.folder.is_dir() else []
+            raise StudyError(source, key_path, f"'{self.name}': no file {str(path)!r}. Give a path relative to the "
+                             f"study file, or one of the shipped files {shipped}.")
+        return str(path.resolve())
+
+    def resolve(self, value: str) -> Path:
+        """The file a "file" value names."""
+        return self.folder / value if self.folder is not None and "/" not in value else Path(value)
+
 
 @dataclass(frozen=True)
 class SceneDeclaration:
@@ -56,7 +79,12 @@ class SceneDeclaration:
     series: dict[str, list[str]]
     fidelity: dict[str, dict]
 
-    def defaults(self, fidelity: str) -> dict[str, float | int]:
+    def file_digests(self, params: dict) -> dict[str, str]:
+        """SHA-256 of the files that "file" parameters name, so that editing one changes the run ids."""
+        return {n: hashlib.sha256(p.resolve(params[n]).read_bytes()).hexdigest()[:16]
+                for n, p in self.parameters.items() if p.kind == "file"}
+
+    def defaults(self, fidelity: str) -> dict[str, float | int | str]:
         """All parameters at their defaults for a fidelity level."""
         values = {n: p.default for n, p in self.parameters.items()}
         values.update(self.fidelity[fidelity].get("defaults", {}))
@@ -104,8 +132,10 @@ def load_scene(name: str, folder: Path | None = None, source: str = "scene") -> 
     raw = json.loads(decl_path.read_text())
     params = {}
     for pname, spec in raw["parameters"].items():
-        params[pname] = Parameter(pname, spec["unit"], spec["default"], spec["min"], spec["max"],
-                                  spec.get("type", "float"), spec.get("role", "fixed"), spec.get("doc", ""))
+        kind = spec.get("type", "float")
+        shipped = folder / spec.get("folder", "shapes") if kind == "file" else None
+        params[pname] = Parameter(pname, spec["unit"], spec["default"], spec.get("min"), spec.get("max"),
+                                  kind, spec.get("role", "fixed"), spec.get("doc", ""), shipped)
     fidelity = raw.get("fidelity") or {"default": {"defaults": {}}}
     for level, spec in fidelity.items():
         unknown = set(spec.get("defaults", {})) - set(params)

@@ -22,6 +22,8 @@ from dem_cal.scenes import SceneDeclaration, load_scene
 
 NAME = r"^[A-Za-z0-9][A-Za-z0-9_.-]*$"
 _number = {"type": "number"}
+_value = {"type": ["number", "string"], "description": "a number in the parameter's SI unit, or a file name for a "
+          "file parameter (e.g. a rock STL)"}
 _posint = {"type": "integer", "minimum": 1}
 
 DESIGN_OPTIONS: dict[str, set[str]] = {
@@ -51,7 +53,7 @@ STUDY_SCHEMA: dict[str, Any] = {
         "fidelity": {"type": "string", "default": "default", "description": "a fidelity level of the scene"},
         "study_dir": {"type": "string", "description": "where the store and run directories go, relative to "
                                                        "the study file (default: studies/<name>)"},
-        "fixed": {"type": "object", "additionalProperties": _number,
+        "fixed": {"type": "object", "additionalProperties": _value,
                   "description": "scene parameters held at a value (SI units)"},
         "factors": {
             "type": "array", "minItems": 1,
@@ -69,7 +71,7 @@ STUDY_SCHEMA: dict[str, Any] = {
             "type": "array", "minItems": 1,
             "description": "operating settings; every design point runs at every condition",
             "items": {"type": "object", "properties": {"name": {"type": "string", "pattern": NAME}},
-                      "additionalProperties": _number},
+                      "additionalProperties": _value},
         },
         "responses": {"type": "array", "items": {"type": "string"}, "minItems": 1, "uniqueItems": True},
         "plans": {
@@ -166,8 +168,14 @@ STUDY_SCHEMA: dict[str, Any] = {
                     "column": {"type": "string"},
                     "where": {"type": "object", "additionalProperties": {"type": ["string", "number"]}},
                     "unit": {"type": "string", "description": "unit of value or of the file's column"},
-                    "tolerance": {"type": "number", "exclusiveMinimum": 0},
-                    "tolerance_kind": {"enum": ["absolute", "relative", "replicates"]},
+                    "tolerance": {"type": "number", "exclusiveMinimum": 0,
+                                  "description": "absolute (unit of the target), relative (fraction), or the k of "
+                                                 "k standard deviations for 'scatter' (default 2)"},
+                    "tolerance_kind": {"enum": ["absolute", "relative", "replicates", "scatter"]},
+                    "per_condition": {"type": "string", "description": "a column of the lab file holding condition "
+                                      "names: one target per condition, from the row of that condition"},
+                    "scatter_column": {"type": "string", "description": "a column with the measured standard "
+                                       "deviation (same unit); with tolerance_kind 'scatter'"},
                 },
             },
         },
@@ -304,12 +312,15 @@ def load_study(path: str | os.PathLike, study_dir: str | os.PathLike | None = No
 
     fixed = {}
     for name, value in (data.get("fixed") or {}).items():
-        fixed[name] = param(name, f"fixed.{name}").check(value, source, f"fixed.{name}")
+        fixed[name] = param(name, f"fixed.{name}").check(value, source, f"fixed.{name}", path.parent)
 
     factors: list[Factor] = []
     for i, f in enumerate(data["factors"]):
         key = f"factors[{i}]"
         p = param(f["name"], key + ".name")
+        if p.kind == "file":
+            raise StudyError(source, key + ".name", f"{f['name']!r} names a file: it can be fixed or a condition, "
+                             "not a factor.")
         if any(g.name == f["name"] for g in factors):
             raise StudyError(source, key + ".name", f"factor {f['name']!r} is listed twice.")
         if f["name"] in fixed:
@@ -336,7 +347,7 @@ def load_study(path: str | os.PathLike, study_dir: str | os.PathLike | None = No
             p = param(name, f"{key}.{name}")
             if name in factor_names:
                 raise StudyError(source, f"{key}.{name}", f"{name!r} is a factor and cannot also be a condition.")
-            values[name] = p.check(value, source, f"{key}.{name}")
+            values[name] = p.check(value, source, f"{key}.{name}", path.parent)
         cname = c.get("name", f"c{i}")
         if any(x.name == cname for x in conditions):
             raise StudyError(source, key + ".name", f"condition name {cname!r} is used twice.")
@@ -350,8 +361,8 @@ def load_study(path: str | os.PathLike, study_dir: str | os.PathLike | None = No
 
     plans = _check_plans(source, data["plans"], [f.name for f in factors])
     executor = _check_executor(data.get("executor") or {})
-    targets = [_load_target(source, path.parent, i, t, responses, conditions) for i, t in
-               enumerate(data.get("targets") or [])]
+    targets = [target for i, t in enumerate(data.get("targets") or [])
+               for target in _load_targets(source, path.parent, i, t, responses, conditions)]
     screening = {"plan": None, "level": 0.95, "min_active": 2, **(data.get("screening") or {})}
     two_level = [p["name"] for p in plans if p["design"] in TWO_LEVEL_DESIGNS]
     if screening["plan"] is not None and screening["plan"] not in two_level:
@@ -431,8 +442,9 @@ def _check_executor(executor: dict) -> dict:
             "timeout_s": float(executor.get("timeout_s", 3600.0)), "retries": int(executor.get("retries", 1))}
 
 
-def _load_target(source: str, base: Path, i: int, t: dict, responses: list[str],
-                 conditions: list[Condition]) -> Target:
+def _load_targets(source: str, base: Path, i: int, t: dict, responses: list[str],
+                  conditions: list[Condition]) -> list[Target]:
+    """One target, or one per condition with ``per_condition`` (a lab file with a row per regime)."""
     key = f"targets[{i}]"
     if t["response"] not in responses:
         raise StudyError(source, key + ".response", f"{t['response']!r} is not among the study's responses {responses}.")
@@ -445,18 +457,35 @@ def _load_target(source: str, base: Path, i: int, t: dict, responses: list[str],
     scale = UNIT_FACTORS[unit]
     if ("value" in t) == ("file" in t):
         raise StudyError(source, key, "give either 'value' or 'file' (with 'column').")
+    kind = t.get("tolerance_kind", "scatter" if "scatter_column" in t else "relative")
+    if (kind == "scatter") != ("scatter_column" in t):
+        raise StudyError(source, key + ".scatter_column", "tolerance_kind 'scatter' and 'scatter_column' go together.")
+    if "per_condition" in t and ("condition" in t or "file" not in t):
+        raise StudyError(source, key + ".per_condition", "'per_condition' reads a lab file and replaces 'condition'.")
     if "value" in t:
         if not math.isfinite(t["value"]):
             raise StudyError(source, key + ".value", f"must be finite. Got {t['value']!r}.")
-        values: tuple[float, ...] = (t["value"] * scale,)
-        origin = "study file"
-    else:
-        values = _target_from_file(source, key, base / t["file"], t.get("column"), t.get("where") or {}, scale)
-        origin = t["file"]
-    kind = t.get("tolerance_kind", "relative")
-    if kind == "replicates" and len(values) < 2:
-        raise StudyError(source, key + ".tolerance_kind", "'replicates' needs a lab file with two or more rows.")
-    return Target(t["response"], t.get("condition"), values, t.get("tolerance"), kind, origin)
+        return [Target(t["response"], t.get("condition"), (t["value"] * scale,), t.get("tolerance"), kind,
+                       "study file")]
+    where = t.get("where") or {}
+    rows = [(c.name, {**where, t["per_condition"]: c.name}) for c in conditions] if "per_condition" in t \
+        else [(t.get("condition"), where)]
+    out = []
+    for condition, selector in rows:
+        values = _target_from_file(source, key, base / t["file"], t.get("column"), selector, scale)
+        tol = t.get("tolerance")
+        if kind == "scatter":
+            sigma = _target_from_file(source, key, base / t["file"], t["scatter_column"], selector, scale)
+            if len(values) != 1 or len(sigma) != 1 or not sigma[0] > 0:
+                raise StudyError(source, key + ".scatter_column", f"needs one row with a positive standard deviation "
+                                 f"for {selector}; found {len(sigma)} row(s): {list(sigma)}.")
+            values, tol, kind_used = values, (tol or 2.0) * sigma[0], "absolute"
+        else:
+            kind_used = kind
+        if kind_used == "replicates" and len(values) < 2:
+            raise StudyError(source, key + ".tolerance_kind", "'replicates' needs a lab file with two or more rows.")
+        out.append(Target(t["response"], condition, values, tol, kind_used, t["file"]))
+    return out
 
 
 def _target_from_file(source: str, key: str, path: Path, column: str | None, where: dict,

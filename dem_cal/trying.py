@@ -5,13 +5,13 @@ import tempfile
 from pathlib import Path
 
 from dem_cal.errors import StudyError
-from dem_cal.planning import run_id
+from dem_cal.planning import scene_run_id
 from dem_cal.runner import check_yade, execute_run, write_params
 from dem_cal.scenes import load_scene
 
 
-def parse_sets(pairs: list[str]) -> dict[str, float]:
-    """``["name=value", ...]`` -> {name: float}; values are numbers in SI units."""
+def parse_sets(pairs: list[str]) -> dict[str, float | str]:
+    """``["name=value", ...]`` -> {name: value}; numbers in SI units, or a file path for a file parameter."""
     out = {}
     for pair in pairs:
         name, sep, value = pair.partition("=")
@@ -20,7 +20,7 @@ def parse_sets(pairs: list[str]) -> dict[str, float]:
         try:
             out[name.strip()] = float(value)
         except ValueError:
-            raise StudyError("--set", name, f"the value must be a number in SI units. Got {value!r}.") from None
+            out[name.strip()] = value  # a file parameter; anything else fails the declaration check
     return out
 
 
@@ -34,11 +34,11 @@ def try_scene(scene: str, sets: dict[str, float] | None = None, fidelity: str = 
     for name, value in (sets or {}).items():
         if name not in decl.parameters:
             raise StudyError("--set", name, f"not a parameter of {scene!r}. Known: {', '.join(sorted(decl.parameters))}.")
-        params[name] = decl.parameters[name].check(value, "--set", name)
+        params[name] = decl.parameters[name].check(value, "--set", name, Path.cwd())
     check_yade()
     base = Path(workdir) if workdir else Path(tempfile.mkdtemp(prefix=f"dem-cal-try-{scene}-"))
     scene_hash = decl.code_hash()
-    rid = run_id(scene, scene_hash, params, seed, fidelity)
+    rid = scene_run_id(decl, scene_hash, params, seed, fidelity)
     run_dir = base / rid
     write_params(run_dir, {"run_id": rid, "scene": scene, "scene_hash": scene_hash, "params": params,
                            "seed": seed, "fidelity": fidelity})

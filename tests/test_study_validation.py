@@ -44,7 +44,7 @@ CASES = [
     ("factors[1].low", -1.0, "factors[1].low", "allowed range"),
     ("conditions[0].diameter_m", 5.0, "conditions[0].diameter_m", "allowed range"),
     ("conditions[0].young_modulus_Pa", 3e10, "conditions[0].young_modulus_Pa", "is a factor"),
-    ("conditions[0].loading_rate_m_s", "fast", "conditions[0].loading_rate_m_s", "must be of type number"),
+    ("conditions[0].loading_rate_m_s", "fast", "conditions[0].loading_rate_m_s", "must be a number in m/s"),
     ("responses[0]", "strength", "responses[0]", "not a response"),
     ("plans[0].design", "taguchi", "plans[0].design", "must be one of"),
     ("plans[0].face", "faced", "plans[0].face", "takes only"),

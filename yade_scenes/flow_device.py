@@ -1,0 +1,342 @@
+"""Flow calibration device: hopper with trap door -> sliding plane -> wall -> bed.
+
+Run: ``python3 flow_device.py RUN_DIR`` (or ``yade -n -x flow_device.py RUN_DIR``)
+with ``RUN_DIR/params.json``.  Axes: x along the stream, y across the depth
+(side walls at y = 0 and y = depth), z up; gravity -z.
+
+- Rocks are multisphere clumps from a template fitted to an STL surface
+  (clump_templates), one size d per rock (equivalent-volume diameter, uniform
+  in d*(1 +- size_spread)), random orientation, mass and inertia from YADE's
+  ``updateClumpProperties(discretization=10)`` (YADE_NOTES: without it the
+  mass of overlapping members is 19 % high).
+- Contact law: Hertz-Mindlin with restitution (viscous damping from e) and
+  rolling resistance (moment limited by mu_r * R * Fn), particle-particle and
+  particle-wall friction and restitution set separately with MatchMakers.
+- The hopper is a wedge: walls at ``hopper_wall_angle_rad`` from horizontal
+  down to a slot outlet across the whole depth (angle 0: a flat-bottomed
+  rectangular hopper, the geometry of Anand et al. 2008).  Rocks are dropped
+  into it from a loose grid, the trap door under the outlet is removed at
+  ``door_open_time_s``; the stream falls ``drop_height_m`` onto the sliding
+  plane, slides to its foot, hits the wall and settles into the bed between the
+  plane's foot (``plane_foot_height_m`` above the floor) and the wall (``plane_length_m`` 0: no plane and no wall, the
+  rocks pile on the floor under the outlet).
+- The run ends when the kinetic energy has fallen below
+  0.5 * M * settle_speed^2 after the discharge, or at ``max_time_s``; the
+  response ``settled`` says which.
+"""
+import math
+import os
+import sys
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(sys.argv[0])))
+import clump_templates  # noqa: E402
+import flow_measures  # noqa: E402
+import scene_kit  # noqa: E402
+from scene_kit import O, SceneFailure  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+SHAPES_DIR = os.path.join(os.path.dirname(os.path.abspath(sys.argv[0])), "shapes")
+
+
+class Geometry:
+    """Key points of the device, derived once from the parameters (m)."""
+
+    def __init__(self, p, d_max):
+        self.depth = p["depth_m"]
+        self.width = p["hopper_width_m"]
+        self.outlet = p["outlet_width_m"]
+        self.angle = p["hopper_wall_angle_rad"]
+        self.x_c = 0.0
+        self.plane_length = p["plane_length_m"]
+        self.plane_angle = p["plane_angle_rad"]
+        if self.plane_length > 0:
+            self.plane_top_x = self.x_c - self.outlet / 2 - 2 * d_max
+            drop_to_floor = (p["drop_height_m"] + self.plane_length * math.sin(self.plane_angle)
+                             + p["plane_foot_height_m"])
+            self.plane_foot_x = self.plane_top_x + self.plane_length * math.cos(self.plane_angle)
+            self.wall_x = self.plane_foot_x + p["bed_length_m"]
+        else:
+            drop_to_floor = p["drop_height_m"]
+            self.plane_top_x = self.plane_foot_x = None
+            self.wall_x = None
+        self.z_out = drop_to_floor
+        self.plane_top_z = self.z_out - p["drop_height_m"]
+        self.plane_foot_z = p["plane_foot_height_m"] if self.plane_length > 0 else 0.0
+        rise = (self.width - self.outlet) / 2 * math.tan(self.angle)
+        self.z_funnel_top = self.z_out + rise
+        self.z_top = self.z_funnel_top + p["top_height_m"]
+
+    def hopper_half_width(self, z):
+        """Inner half-width of the hopper at height z."""
+        if self.angle <= 0 or z >= self.z_funnel_top:
+            return self.width / 2
+        return self.outlet / 2 + (z - self.z_out) / math.tan(self.angle)
+
+    def bed_range(self):
+        """x range of the bed whose surface gives the repose angle."""
+        if self.wall_x is not None:
+            return self.plane_foot_x, self.wall_x
+        half = max(self.width, 4 * self.outlet)
+        return self.x_c - half, self.x_c + half
+
+
+def quad(a, b, c, d, mat):
+    from yade import utils
+
+    return [utils.facet([a, b, c], material=mat, wire=True), utils.facet([a, c, d], material=mat, wire=True)]
+
+
+def build_walls(g, wall_mat, side_mat, z_high):
+    """Facets of hopper, door, plane and plates; infinite walls for floor, sides and the end wall."""
+    from yade import utils
+
+    y0, y1 = 0.0, g.depth
+    hw, ho = g.width / 2, g.outlet / 2
+    facets = []
+    for s in (-1, 1):  # funnel walls, flat bottom when the angle is 0, then the vertical top section
+        xo, xw = g.x_c + s * ho, g.x_c + s * hw
+        facets += quad((xo, y0, g.z_out), (xw, y0, g.z_funnel_top), (xw, y1, g.z_funnel_top), (xo, y1, g.z_out), wall_mat)
+        facets += quad((xw, y0, g.z_funnel_top), (xw, y0, z_high), (xw, y1, z_high), (xw, y1, g.z_funnel_top), wall_mat)
+    door = quad((g.x_c - ho, y0, g.z_out), (g.x_c + ho, y0, g.z_out), (g.x_c + ho, y1, g.z_out),
+                (g.x_c - ho, y1, g.z_out), wall_mat)
+    if g.plane_length > 0:
+        facets += quad((g.plane_top_x, y0, g.plane_top_z), (g.plane_foot_x, y0, g.plane_foot_z),
+                       (g.plane_foot_x, y1, g.plane_foot_z), (g.plane_top_x, y1, g.plane_top_z), wall_mat)
+        facets += quad((g.plane_foot_x, y0, g.plane_foot_z), (g.plane_foot_x, y0, 0.0), (g.plane_foot_x, y1, 0.0),
+                       (g.plane_foot_x, y1, g.plane_foot_z), wall_mat)  # plate under the plane's foot
+        # a back plate behind the plane's top so nothing falls behind it
+        facets += quad((g.plane_top_x, y0, g.plane_top_z), (g.plane_top_x, y0, 0.0), (g.plane_top_x, y1, 0.0),
+                       (g.plane_top_x, y1, g.plane_top_z), wall_mat)
+    O.bodies.append(facets)
+    door_ids = O.bodies.append(door)
+    O.bodies.append(utils.wall(0.0, axis=2, material=wall_mat))
+    O.bodies.append(utils.wall(y0, axis=1, material=side_mat))
+    O.bodies.append(utils.wall(y1, axis=1, material=side_mat))
+    if g.wall_x is not None:
+        O.bodies.append(utils.wall(g.wall_x, axis=0, material=wall_mat))
+    return door_ids
+
+
+def random_rotation(rng):
+    q = rng.normal(size=4)
+    q /= np.linalg.norm(q)
+    w, x, y, z = q
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
+def fill_positions(g, n, spacing, rng):
+    """Centres on a loose grid filling the hopper from the outlet up (no overlaps by construction)."""
+    out = []
+    z = g.z_out + spacing / 2
+    ys = np.arange(spacing / 2, g.depth - spacing / 2 + 1e-12, spacing)
+    if len(ys) == 0:
+        raise SceneFailure("bad_params", "depth_m %.4g is smaller than one rock (%.4g m)" % (g.depth, spacing))
+    while len(out) < n:
+        half = g.hopper_half_width(z) - spacing / 2
+        xs = np.arange(g.x_c - half, g.x_c + half + 1e-12, spacing) if half > 0 else []
+        for x in xs:
+            for y in ys:
+                out.append((x, y, z))
+        z += spacing
+    jitter = rng.uniform(-0.05, 0.05, size=(n, 3)) * spacing
+    return np.asarray(out[:n]) + jitter
+
+
+def rock_layout(ctx, g, template):
+    """Sizes (m), centres (m) and the grid spacing of the rocks before they are dropped."""
+    p = ctx.params
+    rng = np.random.default_rng(ctx.seed)
+    n = p["clump_count"]
+    d = p["size_m"] * rng.uniform(1 - p["size_spread"], 1 + p["size_spread"], n)
+    rel = np.asarray(template["positions"])
+    extent = 2 * max(np.linalg.norm(rel, axis=1) + np.asarray(template["radii"]))
+    spacing = 1.02 * extent * d.max()
+    return d, fill_positions(g, n, spacing, rng), spacing, rng
+
+
+def add_rocks(template, sizes, centres, rng, mat):
+    """Append the rocks as clumps (plain spheres for one-sphere templates); (body ids, member ids per rock).
+
+    Clump mass and inertia come from the template's accurate quadrature
+    (clump_templates.mass_properties), rotated into each clump's principal
+    frame; YADE's discretization=10 estimate was 4.6 % heavy in mass and 10 %
+    in axial inertia for two spheres overlapping by half a radius.
+    """
+    from yade import utils
+    from yade.minieigenHP import Vector3
+
+    rel_pos = np.asarray(template["positions"])
+    rel_r = np.asarray(template["radii"])
+    unit_inertia = np.asarray(template["inertia_unit"])
+    ids, members, rotations = [], [], []
+    for c, di in zip(centres, sizes):
+        rot = random_rotation(rng)
+        rotations.append(rot)
+        spheres = [utils.sphere(tuple(c + rot @ (q * di)), r * di, material=mat) for q, r in zip(rel_pos, rel_r)]
+        if len(spheres) == 1:
+            ids.append(O.bodies.append(spheres[0]))
+            members.append([ids[-1]])
+        else:
+            clump, member_ids = O.bodies.appendClumped(spheres)
+            ids.append(clump)
+            members.append(list(member_ids))
+    if len(rel_r) > 1:
+        O.bodies.updateClumpProperties(discretization=10)
+        rho = mat.density
+        for i, di, rot in zip(ids, sizes, rotations):
+            state = O.bodies[i].state
+            m = state.ori.toRotationMatrix()
+            frame = np.array([[m[a, b] for b in range(3)] for a in range(3)])
+            local = frame.T @ (rot @ unit_inertia @ rot.T) @ frame * rho * di ** 5
+            state.mass = rho * template["volume_unit"] * di ** 3
+            state.inertia = Vector3(*np.diag(local))
+    return ids, members
+
+
+def pick_markers(g, centres):
+    """Six rocks nearest six fixed start points: two columns (centre and quarter width) at three heights."""
+    top = centres[:, 2].max()
+    starts = [(g.x_c + dx * g.width / 4, g.depth / 2, g.z_out + f * (top - g.z_out))
+              for dx in (0.0, 0.5) for f in (0.2, 0.5, 0.8)]
+    chosen = []
+    for s in starts:
+        dist = np.linalg.norm(centres - np.asarray(s), axis=1)
+        dist[chosen] = np.inf
+        chosen.append(int(np.argmin(dist)))
+    return chosen
+
+
+def simulate(ctx):
+    from yade import utils
+    from yade.wrapper import (Bo1_Facet_Aabb, Bo1_Sphere_Aabb, Bo1_Wall_Aabb, ForceResetter, FrictMat,
+                              Ig2_Facet_Sphere_ScGeom, Ig2_Sphere_Sphere_ScGeom, Ig2_Wall_Sphere_ScGeom,
+                              InsertionSortCollider, InteractionLoop, Ip2_FrictMat_FrictMat_MindlinPhys,
+                              Law2_ScGeom_MindlinPhys_Mindlin, MatchMaker, NewtonIntegrator)
+
+    p = ctx.params
+    shape = p["shape_stl"]
+    path = shape if os.path.isabs(shape) else os.path.join(SHAPES_DIR, shape)
+    with ctx.timer("templates_s"):
+        try:
+            template = clump_templates.template_for(path, int(p["clump_spheres"]),
+                                                    cache_dir=os.environ.get("DEM_CAL_CACHE_DIR"))
+        except (OSError, ValueError) as exc:
+            raise SceneFailure("bad_params", "rock shape %s: %s" % (shape, exc))
+
+    mu = lambda key: math.atan(p[key])  # noqa: E731 - friction coefficient -> angle
+    rock = O.materials.append(FrictMat(young=p["young_modulus_Pa"], poisson=p["poisson_ratio"],
+                                       density=p["density_kg_m3"], frictionAngle=mu("friction_pp")))
+    wall = O.materials.append(FrictMat(young=p["young_modulus_Pa"], poisson=p["poisson_ratio"],
+                                       density=7800.0, frictionAngle=mu("friction_pw")))
+    side = O.materials.append(FrictMat(young=p["young_modulus_Pa"], poisson=p["poisson_ratio"],
+                                       density=7800.0, frictionAngle=mu("side_wall_friction")))
+    d_max = p["size_m"] * (1 + p["size_spread"])
+    g = Geometry(p, d_max)
+    with ctx.timer("build_s"):
+        sizes, centres0, spacing, rng = rock_layout(ctx, g, template)
+        z_high = max(g.z_top, centres0[:, 2].max() + spacing)
+        door_ids = build_walls(g, O.materials[wall], O.materials[side], z_high)
+        rock_ids, member_ids = add_rocks(template, sizes, centres0, rng, O.materials[rock])
+    rocks = [O.bodies[i] for i in rock_ids]
+    masses = np.array([b.state.mass for b in rocks])
+    total_mass = float(masses.sum())
+    markers = pick_markers(g, centres0)
+    r_member = float(np.min(template["radii"])) * p["size_m"]
+
+    e_pp, e_pw = p["restitution_pp"], p["restitution_pw"]
+    pairs = lambda a, b: MatchMaker(matches=[(rock, rock, a), (rock, wall, b), (rock, side, b)])  # noqa: E731
+    O.engines = [
+        ForceResetter(),
+        InsertionSortCollider([Bo1_Sphere_Aabb(), Bo1_Facet_Aabb(), Bo1_Wall_Aabb()], verletDist=0.2 * r_member),
+        InteractionLoop(
+            [Ig2_Sphere_Sphere_ScGeom(), Ig2_Facet_Sphere_ScGeom(), Ig2_Wall_Sphere_ScGeom()],
+            [Ip2_FrictMat_FrictMat_MindlinPhys(
+                en=pairs(e_pp, e_pw), es=pairs(e_pp, e_pw),
+                frictAngle=MatchMaker(matches=[(rock, rock, mu("friction_pp")), (rock, wall, mu("friction_pw")),
+                                               (rock, side, mu("side_wall_friction"))]),
+                eta=p["rolling_friction"],
+                krot=p["rolling_stiffness_factor"] * p["young_modulus_Pa"] * r_member ** 3)],
+            [Law2_ScGeom_MindlinPhys_Mindlin(includeMoment=p["rolling_friction"] > 0)],
+        ),
+        NewtonIntegrator(damping=0.0, gravity=(0, 0, -9.81)),  # no numerical damping in a flow (YADE_NOTES)
+    ]
+    O.dt = p["timestep_safety"] * utils.PWaveTimeStep()
+
+    bed_lo, bed_hi = g.bed_range()
+    margin = 4 * spacing
+    box_lo = (min(g.x_c - g.width / 2, bed_lo) - margin, -margin, -margin)
+    box_hi = (max(g.x_c + g.width / 2, bed_hi) + margin, g.depth + margin, z_high + margin)
+    gate = flow_measures.ReboundGate(g.wall_x - 2 * d_max) if g.wall_x is not None else None
+    sample_steps = max(1, int(round(p["sample_interval_s"] / O.dt)))
+    discharged = np.zeros(len(rocks), dtype=bool)
+    below = g.z_out - 0.5 * d_max
+    mass_series, marker_rows = [], []
+    door_open = False
+    settle_ke = 0.5 * total_mass * p["settle_speed_m_s"] ** 2
+    end_reason = "time_limit"
+    t_settled = float("nan")
+    with ctx.timer("stepping_s"):
+        while O.time < p["max_time_s"]:
+            scene_kit.advance(sample_steps)
+            if not door_open and O.time >= p["door_open_time_s"]:
+                for i in door_ids:
+                    O.bodies.erase(i)
+                door_open, t_open = True, O.time
+            pos = np.array([[b.state.pos[0], b.state.pos[1], b.state.pos[2]] for b in rocks])
+            if not np.all(np.isfinite(pos)):
+                raise SceneFailure("exploded", "a rock has a non-finite position at step %d" % O.iter)
+            if np.any(pos < box_lo) or np.any(pos > box_hi):
+                raise SceneFailure("exploded", "a rock left the device at step %d" % O.iter)
+            if door_open:
+                discharged |= pos[:, 2] < below
+                mass_series.append((O.time - t_open, float(masses[discharged].sum())))
+                if gate is not None:
+                    gate.update(range(len(rocks)), pos[:, 0], [b.state.vel[0] for b in rocks])
+            for k, m in enumerate(markers):
+                marker_rows.append((O.time, k, pos[m, 0], pos[m, 1], pos[m, 2]))
+            if O.iter % 300 < sample_steps:
+                scene_kit.check_health(box_lo, box_hi, p["max_speed_m_s"])
+            if door_open and O.time - t_open > p["min_flow_time_s"] and utils.kineticEnergy() < settle_ke:
+                end_reason, t_settled = "settled", O.time - t_open
+                break
+    if not door_open:
+        raise SceneFailure("bad_params", "max_time_s ended the run before the door opened")
+
+    t_series = np.array([t for t, _ in mass_series])
+    m_series = np.array([m for _, m in mass_series])
+    rate, w0, w1 = flow_measures.mass_flow_rate(t_series, m_series, p["flow_window_low"], p["flow_window_high"])
+    # the bed: rocks that left the hopper and lie in the bed's x range
+    top = np.array([max(O.bodies[m].state.pos[2] + O.bodies[m].shape.radius for m in ms) for ms in member_ids])
+    in_bed = discharged & (pos[:, 0] > bed_lo) & (pos[:, 0] < bed_hi)
+    xs, hs = flow_measures.surface_profile(pos[in_bed, 0], top[in_bed], bed_lo, bed_hi, p["surface_bin_m"])
+    angle, fit = flow_measures.repose_sigmoid(xs, hs)
+    ctx.add_series("discharge", ["time_s", "discharged_mass_kg"], mass_series)
+    ctx.add_series("markers", ["time_s", "marker", "x_m", "y_m", "z_m"], marker_rows)
+    ctx.add_series("bed_surface", ["x_m", "surface_height_m"], list(zip(xs.tolist(), hs.tolist())))
+    n_rebound = len(gate.ratios) if gate else 0
+    responses = {
+        "mass_flow_rate_kg_s": rate,
+        "repose_angle_rad": angle,
+        "repose_angle_linear_rad": flow_measures.repose_linear(xs, hs),
+        "discharged_mass_kg": float(masses[discharged].sum()),
+        "discharged_fraction": float(masses[discharged].sum() / total_mass),
+        "time_to_settle_s": t_settled,
+        "settled": 1.0 if end_reason == "settled" else 0.0,
+        "wall_rebound_ratio": gate.mean_ratio(int(p["rebound_sample"])) if gate else float("nan"),
+        "total_mass_kg": total_mass,
+        "clump_count": float(len(rocks)),
+        "sphere_count": float(len(rocks) * len(template["radii"])),
+        "simulated_time_s": float(O.time),
+    }
+    return {"responses": responses, "diagnostics": {
+        "end_reason": end_reason, "flow_window_s": [w0, w1], "sigmoid_fit": fit, "door_open_time_s": t_open,
+        "template": template, "rebound_crossings": n_rebound, "sample_steps": sample_steps,
+        "geometry_m": {"outlet_z": g.z_out, "hopper_top_z": g.z_top, "plane_foot_x": g.plane_foot_x,
+                       "plane_foot_z": g.plane_foot_z, "wall_x": g.wall_x, "bed_range": [bed_lo, bed_hi]}}}
+
+
+if __name__ == "__main__":
+    scene_kit.main(simulate)
