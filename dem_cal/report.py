@@ -14,6 +14,7 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
 from dem_cal.batch import run_dir_of  # noqa: E402
+from dem_cal.correlations import beverloo_fit  # noqa: E402
 from dem_cal.analysis import VALIDATE_PLAN  # noqa: E402
 from dem_cal.results import results_frame  # noqa: E402
 from dem_cal.store import Store  # noqa: E402
@@ -169,28 +170,82 @@ def _verification(fig_set: _Figures, val: dict) -> None:
 
 
 def _curves(fig_set: _Figures, study: Study, frame: pd.DataFrame) -> None:
+    """The series the scene declares as plots (``plots`` in its JSON), for every verification run."""
     rows = frame[(frame.plan == VALIDATE_PLAN) & (frame.status == "ok")]
-    if rows.empty:
+    plots = study.scene.plots
+    if rows.empty or not plots:
         return
-    fig, ax = plt.subplots(figsize=(4.5, 3.3))
+    fig, axes = plt.subplots(1, len(plots), figsize=(4.5 * len(plots), 3.3), squeeze=False)
     plotted = False
     for _, r in rows.iterrows():
         path = run_dir_of(study, r.run_id) / "series.csv"
         if not path.exists():
             continue
         s = pd.read_csv(path)
-        cols = [c for c in s.columns if c != "series"]
-        if len(cols) < 3:
-            continue
-        ax.plot(s[cols[1]] * 1e3, s[cols[2]] / 1e3, lw=1, label=f"{r.point_kind} rep {r.replicate}")
-        ax.set_xlabel(f"{cols[1]} x 1000", fontsize=8)
-        ax.set_ylabel(f"{cols[2]} / 1000", fontsize=8)
-        plotted = True
+        for ax, (name, (x, y)) in zip(axes[0], plots.items()):
+            part = s[s.series == name] if "series" in s.columns else s
+            if part.empty or x not in part or y not in part:
+                continue
+            ax.plot(part[x], part[y], lw=1, label=f"{r.point_kind} {r.condition} rep {r.replicate}")
+            ax.set_xlabel(x, fontsize=8)
+            ax.set_ylabel(y, fontsize=8)
+            ax.set_title(name, fontsize=8)
+            plotted = True
     if plotted:
-        ax.legend(fontsize=6)
+        for ax in axes[0]:
+            ax.legend(fontsize=6)
+            ax.tick_params(labelsize=7)
         fig_set.add(fig, "verification_curves", "Series of the verification runs")
     else:
         plt.close(fig)
+
+
+BEVERLOO_PUBLISHED = "C = 0.55-0.65, k = 1-2 for spheres through circular orifices (secondary quotations)"
+
+
+def beverloo_table(study: Study, frame: pd.DataFrame) -> pd.DataFrame:
+    """C and k of Beverloo's law fitted per design point over the study's outlet-size conditions."""
+    spec = study.raw["report"]["beverloo"]
+    ok = frame[(frame.status == "ok") & ~frame.plan.str.startswith("@")]
+    rows = []
+    for (plan, point), g in ok.groupby(["plan", "point"]):
+        first = g.iloc[0]
+        params = {**study.scene.defaults(study.fidelity), **study.fixed,
+                  **{f.name: first[f.name] for f in study.factors}}
+        outlet = g[spec["outlet"]] if spec["outlet"] in g else pd.Series([params[spec["outlet"]]] * len(g))
+        depth = params.get(spec["depth"]) if spec.get("depth") else None
+        rho_b = float(g[spec["bulk_density"]].astype(float).mean())
+        try:
+            fit = beverloo_fit(outlet.to_numpy(float), g[spec["response"]].to_numpy(float), rho_b,
+                               float(params[spec["particle_size"]]), depth)
+        except (ValueError, RuntimeError) as exc:
+            rows.append({"plan": plan, "point": point, "note": str(exc)})
+            continue
+        rows.append({"plan": plan, "point": point, **{f.name: first[f.name] for f in study.factors},
+                     "outlets": len(set(outlet)), "bulk density kg/m^3": rho_b, "C": fit.C, "C se": fit.C_se,
+                     "k": fit.k, "k se": fit.k_se, "exponent": fit.exponent, "RMSE kg/s": fit.rmse_kg_s,
+                     "_fit": fit, "_x": outlet.to_numpy(float), "_y": g[spec["response"]].to_numpy(float),
+                     "_rho": rho_b, "_d": float(params[spec["particle_size"]]), "_depth": depth})
+    return pd.DataFrame(rows)
+
+
+def _beverloo(fig_set: _Figures, study: Study, frame: pd.DataFrame) -> list[str]:
+    table = beverloo_table(study, frame)
+    if table.empty or "_fit" not in table:
+        return ["<p>no design point has finished runs at three or more outlet sizes</p>"]
+    fig, ax = plt.subplots(figsize=(4.8, 3.4))
+    for _, r in table.dropna(subset=["C"]).iterrows():
+        xs = np.linspace(min(r["_x"]), max(r["_x"]), 50)
+        line = ax.plot(xs * 1e3, r["_fit"].predict(xs, r["_rho"], r["_d"], r["_depth"]) * 1e3, lw=1)[0]
+        ax.scatter(r["_x"] * 1e3, r["_y"] * 1e3, color=line.get_color(), s=14,
+                   label=f"{r['plan']}:{r['point']} C={r['C']:.2f} k={r['k']:.2f}")
+    ax.set_xlabel("outlet size, mm", fontsize=8)
+    ax.set_ylabel("mass flow rate, g/s", fontsize=8)
+    ax.legend(fontsize=6)
+    fig_set.add(fig, "beverloo", "Beverloo fits over the outlet sweep")
+    shown = table[[c for c in table.columns if not c.startswith("_")]]
+    return fig_set.take() + [_table(shown), f"<p>Published: {BEVERLOO_PUBLISHED}. A slot outlet uses the "
+                                            f"exponent 1.5 with the slot length; its C is not the circular C.</p>"]
 
 
 def report(study: Study) -> Path:
@@ -221,6 +276,9 @@ def report(study: Study) -> Path:
                                              for r, v in screen["responses"].items()])))
     else:
         sections.append("<p>not run (<code>dem-cal screen</code>)</p>")
+    if (study.raw.get("report") or {}).get("beverloo") and len(frame):
+        sections.append("<h2>Beverloo</h2>")
+        sections += _beverloo(figs, study, frame)
     sections.append("<h2>Surrogates</h2>")
     if fitted:
         quality = pd.DataFrame([{"model": k, "runs": m["runs"], "terms": len(m.get("terms", [])) or None,

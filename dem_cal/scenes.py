@@ -78,6 +78,7 @@ class SceneDeclaration:
     responses: dict[str, dict]
     series: dict[str, list[str]]
     fidelity: dict[str, dict]
+    plots: dict[str, list[str]]  # series name -> [x column, y column] the report draws
 
     def file_digests(self, params: dict) -> dict[str, str]:
         """SHA-256 of the files that "file" parameters name, so that editing one changes the run ids."""
@@ -142,4 +143,4 @@ def load_scene(name: str, folder: Path | None = None, source: str = "scene") -> 
         if unknown:
             raise ValueError(f"{decl_path}: fidelity {level!r} sets unknown parameters {sorted(unknown)}")
     return SceneDeclaration(name, raw.get("summary", ""), folder / f"{name}.py", params,
-                            raw.get("responses", {}), raw.get("series", {}), fidelity)
+                            raw.get("responses", {}), raw.get("series", {}), fidelity, raw.get("plots", {}))

@@ -134,6 +134,24 @@ STUDY_SCHEMA: dict[str, Any] = {
                 "folds": {"type": "integer", "minimum": 2, "default": 5},
             },
         },
+        "report": {
+            "type": "object", "additionalProperties": False,
+            "properties": {
+                "beverloo": {
+                    "type": "object", "additionalProperties": False,
+                    "required": ["outlet", "response", "bulk_density", "particle_size"],
+                    "description": "fit Beverloo's C and k to an outlet-size sweep (conditions) per design point",
+                    "properties": {
+                        "outlet": {"type": "string", "description": "the parameter holding the outlet size (m)"},
+                        "response": {"type": "string", "description": "the mass flow rate response (kg/s)"},
+                        "bulk_density": {"type": "string", "description": "the bulk density response (kg/m^3)"},
+                        "particle_size": {"type": "string", "description": "the particle size parameter (m)"},
+                        "depth": {"type": "string", "description": "for a slot outlet: the parameter holding "
+                                                                    "the slot length across the depth (m)"},
+                    },
+                },
+            },
+        },
         "calibration": {
             "type": "object", "additionalProperties": False,
             "properties": {
@@ -184,7 +202,7 @@ STUDY_SCHEMA: dict[str, Any] = {
 
 UNIT_FACTORS = {"Pa": 1.0, "kPa": 1e3, "MPa": 1e6, "GPa": 1e9, "N": 1.0, "kN": 1e3, "m": 1.0, "mm": 1e-3,
                 "kg": 1.0, "g": 1e-3, "s": 1.0, "m/s": 1.0, "N/m": 1.0, "-": 1.0, "rad": 1.0,
-                "kg/m^3": 1.0, "kg/s": 1.0, "W": 1.0}
+                "kg/m^3": 1.0, "kg/s": 1.0, "g/s": 1e-3, "W": 1.0, "deg": math.pi / 180}
 
 
 @dataclass(frozen=True)
@@ -370,6 +388,15 @@ def load_study(path: str | os.PathLike, study_dir: str | os.PathLike | None = No
     surrogate = {"kind": "polynomial", "terms": "screening", "selection": "backward", "q2_threshold": 0.5,
                  "folds": 5, **(data.get("surrogate") or {})}
     calibration = _check_calibration(source, data.get("calibration") or {}, responses, scene)
+    beverloo = (data.get("report") or {}).get("beverloo")
+    if beverloo:
+        for key in ("outlet", "particle_size", "depth"):
+            if key in beverloo:
+                param(beverloo[key], f"report.beverloo.{key}")
+        for key in ("response", "bulk_density"):
+            if beverloo[key] not in responses:
+                raise StudyError(source, f"report.beverloo.{key}", f"{beverloo[key]!r} is not among the study's "
+                                 f"responses {responses}.")
     if study_dir is None:
         study_dir = path.parent / data.get("study_dir", f"studies/{data['name']}")
     return Study(path, data["name"], scene, fidelity, fixed, factors, conditions, list(responses), plans,

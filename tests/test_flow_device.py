@@ -4,6 +4,7 @@ import math
 import struct
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -140,3 +141,58 @@ def test_clump_mass_and_inertia_in_yade_match_the_analytic_values(tmp_path):
     for g, (mass, inertia) in zip(got, refs):
         assert g["mass"] == pytest.approx(mass, rel=3e-3)
         assert g["inertia"] == pytest.approx([i * 1000 * 0.02 ** 5 for i in inertia], rel=5e-3)
+
+
+@pytest.fixture(scope="module")
+def friction_pair(tmp_path_factory):
+    """Two test-fidelity device runs, low and high particle friction, run side by side."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from dem_cal.trying import try_scene
+
+    work = tmp_path_factory.mktemp("flow")
+    runs = {"low": {"friction_pp": 0.2, "friction_pw": 0.2}, "high": {"friction_pp": 0.9, "friction_pw": 0.9}}
+    with ThreadPoolExecutor(2) as pool:
+        futures = {k: pool.submit(try_scene, "flow_device", v, "test", 1, work / k, 600) for k, v in runs.items()}
+        out = {k: f.result() for k, f in futures.items()}
+    for k, o in out.items():
+        assert o["status"] == "ok", (k, o)
+    results = {}
+    for k, o in out.items():
+        results[k] = json.loads((Path(o["run_dir"]) / "result.json").read_text())
+        results[k]["run_dir"] = Path(o["run_dir"])
+    return results
+
+
+@requires_yade
+@pytest.mark.yade
+def test_mass_flow_is_steady_and_falls_when_friction_rises(friction_pair):
+    import pandas as pd
+
+    low, high = friction_pair["low"], friction_pair["high"]
+    for result in (low, high):
+        assert result["responses"]["settled"] == 1.0 and result["diagnostics"]["end_reason"] == "settled"
+    assert high["responses"]["mass_flow_rate_kg_s"] < 0.85 * low["responses"]["mass_flow_rate_kg_s"]
+    # steady: inside the reported window the discharge curve is a straight line
+    for result in (low, high):
+        w0, w1 = result["diagnostics"]["flow_window_s"]
+        assert 0 < w0 < w1
+        series = pd.read_csv(result["run_dir"] / "series.csv")
+        dis = series[series.series == "discharge"]
+        part = dis[(dis.time_s >= w0) & (dis.time_s <= w1)]
+        slope, icpt = np.polyfit(part.time_s, part.discharged_mass_kg, 1)
+        resid = part.discharged_mass_kg - (slope * part.time_s + icpt)
+        assert 1 - resid.var() / part.discharged_mass_kg.var() > 0.98
+        assert slope == pytest.approx(result["responses"]["mass_flow_rate_kg_s"], rel=1e-6)
+
+
+@requires_yade
+@pytest.mark.yade
+def test_repose_estimators_agree_on_a_real_settled_bed(friction_pair):
+    for result in friction_pair.values():
+        sig, lin = result["responses"]["repose_angle_rad"], result["responses"]["repose_angle_linear_rad"]
+        assert 0.1 < sig < 1.0 and 0.1 < lin < 1.0
+        assert abs(sig - lin) < math.radians(10)
+        assert result["diagnostics"]["sigmoid_fit"]["r2"] > 0.8
+    # rougher rocks pile steeper
+    assert friction_pair["high"]["responses"]["repose_angle_rad"] > friction_pair["low"]["responses"]["repose_angle_rad"]

@@ -17,9 +17,11 @@ with ``RUN_DIR/params.json``.  Axes: x along the stream, y across the depth
   rectangular hopper, the geometry of Anand et al. 2008).  Rocks are dropped
   into it from a loose grid, the trap door under the outlet is removed at
   ``door_open_time_s``; the stream falls ``drop_height_m`` onto the sliding
-  plane, slides to its foot, hits the wall and settles into the bed between the
-  plane's foot (``plane_foot_height_m`` above the floor) and the wall (``plane_length_m`` 0: no plane and no wall, the
-  rocks pile on the floor under the outlet).
+  plane, slides off its foot (``plane_foot_height_m`` above the floor), hits
+  the wall ``wall_distance_m`` further on and settles into a bed against the
+  wall that slopes back under the plane; the repose angle is read over the
+  ``bed_length_m`` in front of the wall (``plane_length_m`` 0: no plane and no
+  wall, the rocks pile on the floor under the outlet).
 - The run ends when the kinetic energy has fallen below
   0.5 * M * settle_speed^2 after the discharge, or at ``max_time_s``; the
   response ``settled`` says which.
@@ -55,12 +57,13 @@ class Geometry:
             drop_to_floor = (p["drop_height_m"] + self.plane_length * math.sin(self.plane_angle)
                              + p["plane_foot_height_m"])
             self.plane_foot_x = self.plane_top_x + self.plane_length * math.cos(self.plane_angle)
-            self.wall_x = self.plane_foot_x + p["bed_length_m"]
+            self.wall_x = self.plane_foot_x + p["wall_distance_m"]
         else:
             drop_to_floor = p["drop_height_m"]
             self.plane_top_x = self.plane_foot_x = None
             self.wall_x = None
         self.z_out = drop_to_floor
+        self.bed_length = p["bed_length_m"]
         self.plane_top_z = self.z_out - p["drop_height_m"]
         self.plane_foot_z = p["plane_foot_height_m"] if self.plane_length > 0 else 0.0
         rise = (self.width - self.outlet) / 2 * math.tan(self.angle)
@@ -74,11 +77,15 @@ class Geometry:
         return self.outlet / 2 + (z - self.z_out) / math.tan(self.angle)
 
     def bed_range(self):
-        """x range of the bed whose surface gives the repose angle."""
+        """x range of the bed whose surface gives the repose angle (one flank of a free heap)."""
         if self.wall_x is not None:
-            return self.plane_foot_x, self.wall_x
-        half = max(self.width, 4 * self.outlet)
-        return self.x_c - half, self.x_c + half
+            return self.wall_x - self.bed_length, self.wall_x
+        return self.x_c, self.x_c + self.bed_length
+
+    def fill_volume(self, z):
+        """Volume of the hopper between the outlet and height z (m^3)."""
+        zs = np.linspace(self.z_out, max(z, self.z_out), 200)
+        return float(np.trapz([2 * self.hopper_half_width(h) for h in zs], zs) * self.depth)
 
 
 def quad(a, b, c, d, mat):
@@ -103,11 +110,6 @@ def build_walls(g, wall_mat, side_mat, z_high):
     if g.plane_length > 0:
         facets += quad((g.plane_top_x, y0, g.plane_top_z), (g.plane_foot_x, y0, g.plane_foot_z),
                        (g.plane_foot_x, y1, g.plane_foot_z), (g.plane_top_x, y1, g.plane_top_z), wall_mat)
-        facets += quad((g.plane_foot_x, y0, g.plane_foot_z), (g.plane_foot_x, y0, 0.0), (g.plane_foot_x, y1, 0.0),
-                       (g.plane_foot_x, y1, g.plane_foot_z), wall_mat)  # plate under the plane's foot
-        # a back plate behind the plane's top so nothing falls behind it
-        facets += quad((g.plane_top_x, y0, g.plane_top_z), (g.plane_top_x, y0, 0.0), (g.plane_top_x, y1, 0.0),
-                       (g.plane_top_x, y1, g.plane_top_z), wall_mat)
     O.bodies.append(facets)
     door_ids = O.bodies.append(door)
     O.bodies.append(utils.wall(0.0, axis=2, material=wall_mat))
@@ -209,6 +211,17 @@ def pick_markers(g, centres):
     return chosen
 
 
+def fill_density(g, rocks, member_ids, total_mass):
+    """Bulk density of the settled fill when the door opens: its mass over the hopper volume below its surface.
+
+    The surface is the median top of the rocks in the upper tenth of the fill,
+    so a few loose rocks on top do not count as a layer.
+    """
+    tops = np.array([max(O.bodies[m].state.pos[2] + O.bodies[m].shape.radius for m in ms) for ms in member_ids])
+    surface = float(np.median(np.sort(tops)[-max(1, len(tops) // 10):]))
+    return total_mass / g.fill_volume(surface)
+
+
 def simulate(ctx):
     from yade import utils
     from yade.wrapper import (Bo1_Facet_Aabb, Bo1_Sphere_Aabb, Bo1_Wall_Aabb, ForceResetter, FrictMat,
@@ -285,6 +298,7 @@ def simulate(ctx):
                 for i in door_ids:
                     O.bodies.erase(i)
                 door_open, t_open = True, O.time
+                bulk_density = fill_density(g, rocks, member_ids, total_mass)
             pos = np.array([[b.state.pos[0], b.state.pos[1], b.state.pos[2]] for b in rocks])
             if not np.all(np.isfinite(pos)):
                 raise SceneFailure("exploded", "a rock has a non-finite position at step %d" % O.iter)
@@ -316,6 +330,8 @@ def simulate(ctx):
     ctx.add_series("discharge", ["time_s", "discharged_mass_kg"], mass_series)
     ctx.add_series("markers", ["time_s", "marker", "x_m", "y_m", "z_m"], marker_rows)
     ctx.add_series("bed_surface", ["x_m", "surface_height_m"], list(zip(xs.tolist(), hs.tolist())))
+    ctx.add_series("final_state", ["x_m", "y_m", "z_m", "size_m"],
+                   [(float(a), float(b), float(c), float(di)) for (a, b, c), di in zip(pos, sizes)])
     n_rebound = len(gate.ratios) if gate else 0
     responses = {
         "mass_flow_rate_kg_s": rate,
@@ -326,6 +342,7 @@ def simulate(ctx):
         "time_to_settle_s": t_settled,
         "settled": 1.0 if end_reason == "settled" else 0.0,
         "wall_rebound_ratio": gate.mean_ratio(int(p["rebound_sample"])) if gate else float("nan"),
+        "bulk_density_kg_m3": bulk_density,
         "total_mass_kg": total_mass,
         "clump_count": float(len(rocks)),
         "sphere_count": float(len(rocks) * len(template["radii"])),
