@@ -27,7 +27,7 @@ TRUE = {"friction_pp": 0.45, "friction_pw": 0.35, "rolling_friction": 0.08, "res
         "restitution_pw": 0.6}
 REGIMES = {"plane35": {"plane_angle_rad": math.radians(35)}, "plane45": {"plane_angle_rad": math.radians(45)}}
 RESPONSES = {"mass_flow_rate_kg_s": ("mass_flow_rate_kg_s", 1.0), "repose_angle_deg": ("repose_angle_rad", 180 / math.pi),
-             "wall_rebound_ratio": ("wall_rebound_ratio", 1.0)}
+             "rebound_distance_m": ("rebound_distance_m", 1.0)}
 
 
 def main() -> None:

@@ -111,13 +111,13 @@ def test_mass_flow_rate_is_the_slope_of_the_steady_window():
     assert math.isnan(fm.mass_flow_rate(t, 0 * t)[0])
 
 
-def test_rebound_gate_takes_the_ratio_of_outbound_to_inbound_speed():
-    gate = fm.ReboundGate(1.0)
-    gate.update([0, 1], [1.1, 0.5], [2.0, 1.0])  # body 0 passes the gate towards the wall
-    gate.update([0, 1], [1.05, 1.2], [-1.0, 3.0])  # ... bounced, still in front of the gate
-    gate.update([0, 1], [0.9, 0.8], [-1.2, -0.6])  # both cross back
-    assert gate.ratios == [pytest.approx(0.6), pytest.approx(0.2)]
-    assert gate.mean_ratio(1) == pytest.approx(0.6)
+def test_wall_rebound_keeps_the_largest_distance_back_within_the_window():
+    rebound = fm.WallRebound(wall_x=1.0, band=0.05, window=0.2)
+    rebound.update([0, 1], [0.97, 0.5], time=0.1)  # rock 0 reaches the wall
+    rebound.update([0, 1], [0.8, 0.98], time=0.2)  # rock 0 bounces 0.2 m back; rock 1 arrives
+    rebound.update([0, 1], [0.6, 0.9], time=0.4)  # rock 0's window is over; rock 1 is 0.1 m back
+    assert rebound.median_distance(1) == pytest.approx(0.2)
+    assert rebound.median_distance() == pytest.approx(0.15)
 
 
 @requires_yade

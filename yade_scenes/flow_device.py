@@ -280,9 +280,10 @@ def simulate(ctx):
 
     bed_lo, bed_hi = g.bed_range()
     margin = 4 * spacing
-    box_lo = (min(g.x_c - g.width / 2, bed_lo) - margin, -margin, -margin)
-    box_hi = (max(g.x_c + g.width / 2, bed_hi) + margin, g.depth + margin, z_high + margin)
-    gate = flow_measures.ReboundGate(g.wall_x - 2 * d_max) if g.wall_x is not None else None
+    # the floor is unbounded towards -x: rocks may roll far before a blow-up is suspected
+    box_lo = (min(g.x_c - g.width / 2, bed_lo) - max(1.0, 2 * g.bed_length), -margin, -margin)
+    box_hi = (max(g.x_c + g.width / 2, bed_hi) + max(1.0, 2 * g.bed_length), g.depth + margin, z_high + margin)
+    rebound = flow_measures.WallRebound(g.wall_x, 1.5 * d_max, p["rebound_window_s"]) if g.wall_x is not None else None
     sample_steps = max(1, int(round(p["sample_interval_s"] / O.dt)))
     discharged = np.zeros(len(rocks), dtype=bool)
     below = g.z_out - 0.5 * d_max
@@ -307,8 +308,9 @@ def simulate(ctx):
             if door_open:
                 discharged |= pos[:, 2] < below
                 mass_series.append((O.time - t_open, float(masses[discharged].sum())))
-                if gate is not None:
-                    gate.update(range(len(rocks)), pos[:, 0], [b.state.vel[0] for b in rocks])
+                if rebound is not None:
+                    fresh = np.flatnonzero(discharged)
+                    rebound.update(fresh, pos[fresh, 0], O.time - t_open)
             for k, m in enumerate(markers):
                 marker_rows.append((O.time, k, pos[m, 0], pos[m, 1], pos[m, 2]))
             if O.iter % 300 < sample_steps:
@@ -319,6 +321,12 @@ def simulate(ctx):
     if not door_open:
         raise SceneFailure("bad_params", "max_time_s ended the run before the door opened")
 
+    fraction = float(masses[discharged].sum() / total_mass)
+    if fraction < p["min_discharged_fraction"]:
+        raise SceneFailure("clogged", "the outlet clogged: %.1f %% of the mass left the hopper (%s at t = %.3f s); "
+                           "widen the outlet (now %.1f largest rocks wide)" % (100 * fraction, end_reason, O.time,
+                                                                                 g.outlet / d_max),
+                           {"discharged_fraction": fraction})
     t_series = np.array([t for t, _ in mass_series])
     m_series = np.array([m for _, m in mass_series])
     rate, w0, w1 = flow_measures.mass_flow_rate(t_series, m_series, p["flow_window_low"], p["flow_window_high"])
@@ -332,16 +340,15 @@ def simulate(ctx):
     ctx.add_series("bed_surface", ["x_m", "surface_height_m"], list(zip(xs.tolist(), hs.tolist())))
     ctx.add_series("final_state", ["x_m", "y_m", "z_m", "size_m"],
                    [(float(a), float(b), float(c), float(di)) for (a, b, c), di in zip(pos, sizes)])
-    n_rebound = len(gate.ratios) if gate else 0
     responses = {
         "mass_flow_rate_kg_s": rate,
         "repose_angle_rad": angle,
         "repose_angle_linear_rad": flow_measures.repose_linear(xs, hs),
         "discharged_mass_kg": float(masses[discharged].sum()),
-        "discharged_fraction": float(masses[discharged].sum() / total_mass),
+        "discharged_fraction": fraction,
         "time_to_settle_s": t_settled,
         "settled": 1.0 if end_reason == "settled" else 0.0,
-        "wall_rebound_ratio": gate.mean_ratio(int(p["rebound_sample"])) if gate else float("nan"),
+        "rebound_distance_m": rebound.median_distance(int(p["rebound_sample"])) if rebound else float("nan"),
         "bulk_density_kg_m3": bulk_density,
         "total_mass_kg": total_mass,
         "clump_count": float(len(rocks)),
@@ -350,7 +357,7 @@ def simulate(ctx):
     }
     return {"responses": responses, "diagnostics": {
         "end_reason": end_reason, "flow_window_s": [w0, w1], "sigmoid_fit": fit, "door_open_time_s": t_open,
-        "template": template, "rebound_crossings": n_rebound, "sample_steps": sample_steps,
+        "template": template, "rocks_at_wall": len(rebound.arrived) if rebound else 0, "sample_steps": sample_steps,
         "geometry_m": {"outlet_z": g.z_out, "hopper_top_z": g.z_top, "plane_foot_x": g.plane_foot_x,
                        "plane_foot_z": g.plane_foot_z, "wall_x": g.wall_x, "bed_range": [bed_lo, bed_hi]}}}
 

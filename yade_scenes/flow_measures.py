@@ -95,32 +95,37 @@ def repose_linear(x, h, low=0.15, high=0.85):
     return float(math.atan(abs(np.polyfit(x[keep], h[keep], 1)[0])))
 
 
-class ReboundGate:
-    """Horizontal rebound ratio of bodies at a wall, from crossings of a gate plane in front of it.
+class WallRebound:
+    """How far rocks travel back from the wall after they first reach it: the stream's spread after the wall.
 
-    A body crossing the gate towards the wall (vx > 0) records its speed; the
-    first time it crosses back (vx < 0) the ratio |vx_out| / vx_in is kept.
-    Gravity does not act along x, so away from other bodies the ratio is the
-    wall's effective restitution along its normal, which mass flow and repose
-    angle hardly feel (the thesis's finding) but this responds to directly.
+    A rock "reaches" the wall when its centre comes within ``band`` of it; from
+    then on, for ``window`` seconds, its largest distance from the wall is kept.
+    A rock that leaves the wall (and the floor, and the other rocks) with more
+    of its speed travels further back, so the median over the first rocks to
+    arrive (the stream's front, before a heap builds up at the wall) grows
+    with restitution, which mass flow and repose angle hardly feel (the
+    thesis's finding).  Two simpler measures were tried first and did not rank
+    restitution in the dense stream: the ratio of outbound to inbound speed
+    through a gate in front of the wall, and where the rocks first land.
     """
 
-    def __init__(self, gate_x):
-        self.gate_x = gate_x
-        self.inbound = {}
-        self.ratios = []
-        self.done = set()
+    def __init__(self, wall_x, band, window):
+        self.wall_x = wall_x
+        self.band = band
+        self.window = window
+        self.arrived = {}  # body -> (time of arrival, largest distance from the wall since)
 
-    def update(self, ids, x, vx):
-        for i, xi, vi in zip(ids, x, vx):
-            if i in self.done:
-                continue
-            if xi > self.gate_x and vi > 0 and i not in self.inbound:
-                self.inbound[i] = vi
-            elif xi < self.gate_x and vi < 0 and i in self.inbound:
-                self.ratios.append(-vi / self.inbound.pop(i))
-                self.done.add(i)
+    def update(self, ids, x, time=0.0):
+        for i, xi in zip(ids, x):
+            distance = self.wall_x - xi
+            if i in self.arrived:
+                t0, far = self.arrived[i]
+                if time - t0 <= self.window and distance > far:
+                    self.arrived[i] = (t0, distance)
+            elif distance < self.band:
+                self.arrived[i] = (time, distance)
 
-    def mean_ratio(self, first=None):
-        r = self.ratios[:first] if first else self.ratios
-        return float(np.mean(r)) if r else float("nan")
+    def median_distance(self, first=None):
+        ordered = [d for _, d in sorted(self.arrived.values())]
+        ordered = ordered[:first] if first else ordered
+        return float(np.median(ordered)) if ordered else float("nan")
