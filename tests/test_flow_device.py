@@ -196,3 +196,52 @@ def test_repose_estimators_agree_on_a_real_settled_bed(friction_pair):
         assert result["diagnostics"]["sigmoid_fit"]["r2"] > 0.8
     # rougher rocks pile steeper
     assert friction_pair["high"]["responses"]["repose_angle_rad"] > friction_pair["low"]["responses"]["repose_angle_rad"]
+
+
+def flow_study(tmp_path, **fixed):
+    from conftest import write_study
+
+    return write_study(tmp_path, {
+        "name": "shapes", "scene": "flow_device", "fidelity": "test", "fixed": fixed,
+        "factors": [{"name": "friction_pp", "low": 0.2, "high": 0.6, "unit": "-"}],
+        "plans": [{"name": "ff", "design": "full_factorial"}]})
+
+
+def test_a_users_stl_is_found_beside_the_study_and_its_content_names_the_runs(tmp_path):
+    from dem_cal import load_study
+    from dem_cal.planning import expand
+
+    scan = tmp_path / "scans" / "my_rock.stl"
+    scan.parent.mkdir()
+    ct.write_stl(scan, ct.read_stl(SCENES / "shapes" / "rock_c.stl"), "scan")
+    study = load_study(flow_study(tmp_path, shape_stl="scans/my_rock.stl"))
+    assert study.fixed["shape_stl"] == str(scan.resolve())
+    before = [r["run_id"] for p in expand(study) for r in p.runs]
+    ct.write_stl(scan, ct.read_stl(SCENES / "shapes" / "rock_a.stl"), "scan")  # the user rescans the rock
+    after = [r["run_id"] for p in expand(study) for r in p.runs]
+    assert len(before) == 2 and not set(before) & set(after)
+    shipped = load_study(flow_study(tmp_path, shape_stl="rock_b.stl"))
+    assert shipped.fixed["shape_stl"] == "rock_b.stl"
+
+
+@pytest.mark.parametrize("value, words", [("nowhere.stl", "no file"), (3.0, "must be a file name or path"),
+                                          ("", "must be a file name or path")])
+def test_a_bad_shape_file_names_the_key(tmp_path, value, words):
+    from dem_cal import load_study
+    from dem_cal.errors import StudyError
+
+    with pytest.raises(StudyError) as err:
+        load_study(flow_study(tmp_path, shape_stl=value))
+    assert "fixed.shape_stl" in str(err.value) and words in str(err.value)
+
+
+def test_a_file_parameter_cannot_be_a_factor(tmp_path):
+    from conftest import write_study
+    from dem_cal import load_study
+    from dem_cal.errors import StudyError
+
+    path = write_study(tmp_path, {"name": "x", "scene": "flow_device", "fidelity": "test",
+                                  "factors": [{"name": "shape_stl", "low": 0, "high": 1, "unit": "-"}],
+                                  "plans": [{"name": "ff", "design": "full_factorial"}]})
+    with pytest.raises(StudyError, match="names a file"):
+        load_study(path)
