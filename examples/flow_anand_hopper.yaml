@@ -32,7 +32,7 @@ fixed:
   bed_length_m: 0.3
   surface_bin_m: 0.01
   door_open_time_s: 0.4
-  max_time_s: 2.2                # the steady window (20-80 %) is over by then
+  max_time_s: 1.6                # 1.2 s of discharge: the steady window (20-80 %) is over by then
 
 factors:
   - {name: friction_pp,    low: 0.1, high: 0.4,  unit: "-"}

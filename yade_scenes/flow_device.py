@@ -21,7 +21,8 @@ with ``RUN_DIR/params.json``.  Axes: x along the stream, y across the depth
   the wall ``wall_distance_m`` further on and settles into a bed against the
   wall that slopes back under the plane; the repose angle is read over the
   ``bed_length_m`` in front of the wall (``plane_length_m`` 0: no plane and no
-  wall, the rocks pile on the floor under the outlet).
+  wall, the rocks pile on the floor under the outlet).  Walls close the floor
+  beyond the bed so that rocks without rolling resistance stay in the device.
 - The run ends when the kinetic energy has fallen below
   0.5 * M * settle_speed^2 after the discharge, or at ``max_time_s``; the
   response ``settled`` says which.
@@ -82,6 +83,17 @@ class Geometry:
             return self.wall_x - self.bed_length, self.wall_x
         return self.x_c, self.x_c + self.bed_length
 
+    def floor_ends(self):
+        """x of the walls that close the floor: the end wall and a back wall half a bed beyond the bed.
+
+        Without them a rock with no rolling resistance rolls away for ever.
+        """
+        lo, hi = self.bed_range()
+        back = lo - max(0.5 * self.bed_length, self.width)
+        if self.wall_x is not None:
+            return [self.wall_x, min(back, self.x_c - self.width / 2)]
+        return [min(back, self.x_c - self.width / 2), hi + max(0.5 * self.bed_length, self.width)]
+
     def fill_volume(self, z):
         """Volume of the hopper between the outlet and height z (m^3)."""
         zs = np.linspace(self.z_out, max(z, self.z_out), 200)
@@ -115,8 +127,8 @@ def build_walls(g, wall_mat, side_mat, z_high):
     O.bodies.append(utils.wall(0.0, axis=2, material=wall_mat))
     O.bodies.append(utils.wall(y0, axis=1, material=side_mat))
     O.bodies.append(utils.wall(y1, axis=1, material=side_mat))
-    if g.wall_x is not None:
-        O.bodies.append(utils.wall(g.wall_x, axis=0, material=wall_mat))
+    for x in g.floor_ends():  # the end wall, and walls that keep rocks rolling on the floor in the device
+        O.bodies.append(utils.wall(x, axis=0, material=wall_mat))
     return door_ids
 
 
@@ -280,9 +292,9 @@ def simulate(ctx):
 
     bed_lo, bed_hi = g.bed_range()
     margin = 4 * spacing
-    # the floor is unbounded towards -x: rocks may roll far before a blow-up is suspected
-    box_lo = (min(g.x_c - g.width / 2, bed_lo) - max(1.0, 2 * g.bed_length), -margin, -margin)
-    box_hi = (max(g.x_c + g.width / 2, bed_hi) + max(1.0, 2 * g.bed_length), g.depth + margin, z_high + margin)
+    ends = g.floor_ends()
+    box_lo = (min(ends) - margin, -margin, -margin)
+    box_hi = (max(ends) + margin, g.depth + margin, z_high + margin)
     rebound = flow_measures.WallRebound(g.wall_x, 1.5 * d_max, p["rebound_window_s"]) if g.wall_x is not None else None
     sample_steps = max(1, int(round(p["sample_interval_s"] / O.dt)))
     discharged = np.zeros(len(rocks), dtype=bool)
@@ -303,8 +315,14 @@ def simulate(ctx):
             pos = np.array([[b.state.pos[0], b.state.pos[1], b.state.pos[2]] for b in rocks])
             if not np.all(np.isfinite(pos)):
                 raise SceneFailure("exploded", "a rock has a non-finite position at step %d" % O.iter)
-            if np.any(pos < box_lo) or np.any(pos > box_hi):
-                raise SceneFailure("exploded", "a rock left the device at step %d" % O.iter)
+            outside = np.flatnonzero(np.any((pos < box_lo) | (pos > box_hi), axis=1))
+            if len(outside):
+                k = outside[0]
+                raise SceneFailure("exploded", "rock %d left the device box %s-%s at step %d (t = %.3f s): "
+                                   "position %s, velocity %s" % (k, np.round(box_lo, 3).tolist(),
+                                                                 np.round(box_hi, 3).tolist(), O.iter, O.time,
+                                                                 np.round(pos[k], 3).tolist(),
+                                                                 [round(rocks[k].state.vel[j], 3) for j in range(3)]))
             if door_open:
                 discharged |= pos[:, 2] < below
                 mass_series.append((O.time - t_open, float(masses[discharged].sum())))
