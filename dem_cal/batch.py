@@ -96,10 +96,11 @@ def run(study: Study, plans: Iterable[str] | None = None, retry_failed: bool = F
                 continue
             todo.append(row)
         ex = study.executor
-        executor, jobs = make_executor(ex)
+        # a cluster is started only when there is work for it
+        executor, jobs = make_executor(ex) if todo else (None, 0)
         result = BatchResult(total=len(wanted), skipped=skipped, ingested=ingested, jobs=jobs)
         emit("start", {"todo": len(todo), "total": len(wanted), "jobs": jobs, "skipped": skipped,
-                       "ingested": ingested})
+                       "ingested": ingested, "dashboard": getattr(executor, "dashboard", None)})
         cache = study.study_dir / "cache"
         script = str(study.scene.script)
         pending: dict[Future, dict] = {}
@@ -143,7 +144,8 @@ def run(study: Study, plans: Iterable[str] | None = None, retry_failed: bool = F
             kill_all()
             raise
         finally:
-            executor.shutdown(wait=True, cancel_futures=True)
+            if executor is not None:
+                executor.shutdown(wait=True, cancel_futures=True)
         result.wall_time_s = time.perf_counter() - t0
         return result
 

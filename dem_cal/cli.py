@@ -40,6 +40,9 @@ def _reported(fn):
 study_arg = click.argument("study_file", type=click.Path(dir_okay=False, path_type=Path))
 study_dir_opt = click.option("--study-dir", type=click.Path(file_okay=False, path_type=Path), default=None,
                              help="Store and run directories (default: from the study file).")
+executor_opt = click.option("--executor", default=None, metavar="KIND",
+                            help="Override the study's executor: local, dask (a LocalCluster), dask:tcp://HOST:PORT "
+                                 "(a running scheduler), slurm or pbs.")
 
 
 def study_command(name: str):
@@ -47,10 +50,11 @@ def study_command(name: str):
 
     def register(fn):
         @wraps(fn)
-        def callback(study_file: Path, study_dir: Path | None, **options):
-            return fn(study_mod.load_study(study_file, study_dir), **options)
+        def callback(study_file: Path, study_dir: Path | None, executor: str | None, **options):
+            study = study_mod.with_executor(study_mod.load_study(study_file, study_dir), executor)
+            return fn(study, **options)
 
-        return main.command(name)(study_arg(study_dir_opt(_reported(callback))))
+        return main.command(name)(study_arg(study_dir_opt(executor_opt(_reported(callback)))))
 
     return register
 
@@ -83,6 +87,8 @@ def _progress_printer():
         if kind == "start":
             click.echo(f"{data['total']} runs: {data['skipped']} already done, {data['ingested']} recovered "
                        f"from run directories, {data['todo']} to run on {data['jobs']} parallel jobs")
+            if data.get("dashboard"):
+                click.echo(f"Dask dashboard: {data['dashboard']}")
             if data["todo"]:
                 state["bar"] = click.progressbar(length=data["todo"], label="running", show_eta=True,
                                                  show_pos=True, file=sys.stderr)
@@ -211,8 +217,9 @@ def report_cmd(st: study_mod.Study) -> None:
 @main.command("all")
 @study_arg
 @study_dir_opt
+@executor_opt
 @click.pass_context
-def all_cmd(ctx: click.Context, study_file: Path, study_dir: Path | None) -> None:
+def all_cmd(ctx: click.Context, study_file: Path, study_dir: Path | None, executor: str | None) -> None:
     """Every stage in order (plan, run, screen, run the plans that need it, fit, calibrate, validate, report).
 
     Each stage resumes from the store, so rerunning `all` after a stop redoes nothing finished.
@@ -221,7 +228,7 @@ def all_cmd(ctx: click.Context, study_file: Path, study_dir: Path | None) -> Non
 
     def stage(cmd, **kw):
         try:
-            ctx.invoke(cmd, study_file=study_file, study_dir=study_dir, **kw)
+            ctx.invoke(cmd, study_file=study_file, study_dir=study_dir, executor=executor, **kw)
         except SystemExit as exc:
             if exc.code not in (0, None, EXIT_RUNS_FAILED):
                 raise

@@ -105,7 +105,18 @@ STUDY_SCHEMA: dict[str, Any] = {
         "executor": {
             "type": "object", "additionalProperties": False,
             "properties": {
-                "kind": {"enum": ["local"], "default": "local"},
+                "kind": {"enum": ["local", "dask", "slurm", "pbs"], "default": "local",
+                         "description": "local process pool, a Dask cluster, or Dask on SLURM/PBS batch jobs"},
+                "address": {"type": "string", "description": "dask: a running scheduler (tcp://host:8786); "
+                                                             "without it a LocalCluster is started here"},
+                "workers": {"type": "integer", "minimum": 1, "description": "dask LocalCluster: worker processes"},
+                "scale": {"type": "integer", "minimum": 1, "description": "slurm/pbs: batch jobs to start"},
+                "cluster": {"type": "object", "description": "slurm/pbs: cores, memory, walltime, queue, account, "
+                            "setup (the command that makes YADE and dem-cal available on a node), and any "
+                            "other dask-jobqueue option"},
+                "ship_results": {"type": "boolean", "default": False, "description": "workers without the "
+                                 "coordinator's file system: run in scratch and send results and logs back"},
+                "connect_timeout_s": {"type": "number", "exclusiveMinimum": 0, "default": 30},
                 "jobs": {"type": "integer", "minimum": 1, "description": "parallel runs (default: cores)"},
                 "threads_per_job": {"type": "integer", "minimum": 1, "default": 1},
                 "timeout_s": {"type": "number", "exclusiveMinimum": 0, "default": 3600},
@@ -461,12 +472,45 @@ def _check_plans(source: str, plans: list[dict], factor_names: list[str]) -> lis
     return out
 
 
+def user_config() -> Path:
+    """``$DEM_CAL_CONFIG``, else ``~/.config/dem-cal/config.yaml``: a user's cluster settings for every study."""
+    return Path(os.environ.get("DEM_CAL_CONFIG") or Path.home() / ".config" / "dem-cal" / "config.yaml")
+
+
 def _check_executor(executor: dict) -> dict:
+    """The executor section over the user config file's ``executor`` defaults (the cluster's resources)."""
+    user = {}
+    config = user_config()
+    if config.is_file():
+        user = (read_yaml(config) or {}).get("executor") or {}
+        if not isinstance(user, dict):
+            raise StudyError(str(config), "executor", "must be a mapping of executor settings.")
+    merged = {**user, **executor, "cluster": {**(user.get("cluster") or {}), **(executor.get("cluster") or {})}}
     cores = os.cpu_count() or 1
-    threads = int(executor.get("threads_per_job", 1))
-    jobs = int(executor.get("jobs", max(1, cores // threads)))
-    return {"kind": executor.get("kind", "local"), "jobs": jobs, "threads_per_job": threads,
-            "timeout_s": float(executor.get("timeout_s", 3600.0)), "retries": int(executor.get("retries", 1))}
+    threads = int(merged.get("threads_per_job", 1))
+    kind = merged.get("kind", "local")
+    jobs = merged.get("jobs", max(1, cores // threads) if kind == "local" else None)
+    out = {**merged, "kind": kind, "jobs": int(jobs) if jobs else None, "threads_per_job": threads,
+           "timeout_s": float(merged.get("timeout_s", 3600.0)), "retries": int(merged.get("retries", 1))}
+    if kind == "slurm" or kind == "pbs":
+        out["cluster"].setdefault("cores", threads)
+    return out
+
+
+def with_executor(study: "Study", override: str | None) -> "Study":
+    """The study with ``--executor`` applied: ``local``, ``dask``, ``dask:ADDRESS``, ``slurm`` or ``pbs``."""
+    if not override:
+        return study
+    kind, _, address = override.partition(":")
+    if kind not in ("local", "dask", "slurm", "pbs"):
+        raise StudyError("--executor", override, "must be local, dask, dask:tcp://HOST:PORT, slurm or pbs.")
+    spec = {**study.raw.get("executor", {}), "kind": kind}
+    if address:
+        spec["address"] = address
+    elif kind == "dask":
+        spec.pop("address", None)
+    study.executor = _check_executor(spec)
+    return study
 
 
 def _load_targets(source: str, base: Path, i: int, t: dict, responses: list[str],

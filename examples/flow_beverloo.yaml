@@ -13,9 +13,9 @@ fixed:
   clump_spheres: 1
   size_m: 0.005
   size_spread: 0.1
-  clump_count: 2500
+  clump_count: 2000
   density_kg_m3: 2500
-  young_modulus_Pa: 1.0e+7
+  young_modulus_Pa: 5.0e+6
   friction_pw: 0.3
   side_wall_friction: 0.3
   rolling_friction: 0.02
@@ -29,7 +29,7 @@ fixed:
   drop_height_m: 0.25
   bed_length_m: 0.2
   door_open_time_s: 0.35
-  max_time_s: 4.0
+  max_time_s: 3.5
 
 factors:
   - {name: friction_pp, low: 0.3, high: 0.6, unit: "-"}

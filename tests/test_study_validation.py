@@ -52,7 +52,7 @@ CASES = [
     ("replicates", 0, "replicates", "less than the minimum"),
     ("executor.jobs", 0, "executor.jobs", "less than the minimum"),
     ("executor.timeout_s", -5, "executor.timeout_s", "less than or equal to the minimum"),
-    ("executor.kind", "slurm", "executor.kind", "must be one of"),
+    ("executor.kind", "kubernetes", "executor.kind", "must be one of"),
     ("fixed.density_kg_m3", float("nan"), "fixed.density_kg_m3", "must be finite"),
     ("fixed.nonsense", 1.0, "fixed.nonsense", "not a parameter"),
 ]
