@@ -151,3 +151,31 @@ def test_a_bad_executor_override_is_a_clear_error(tmp_path):
     out = subprocess.run([*DEM_CAL, "run", str(path), "--executor", "kubernetes"], capture_output=True, text=True)
     assert out.returncode == 2 and "--executor" in out.stderr and "dask:tcp://HOST:PORT" in out.stderr
     assert not (tmp_path / "studies").exists()
+
+
+def test_ctrl_c_cancels_the_dask_batch_and_a_rerun_resumes(tmp_path, fault_scenes):
+    study = {"name": "interrupt", "scene": "faulty", "fidelity": "test", "fixed": {"sleep_s": 3.0},
+             "factors": [{"name": "x", "low": -2.0, "high": 2.0, "unit": "m"}],
+             "plans": [{"name": "lhs", "design": "latin_hypercube", "n": 6, "seed": 2}],
+             "executor": {"kind": "dask", "workers": 2, "retries": 0}}
+    path = write_study(tmp_path, study)
+    runs = tmp_path / "studies" / "interrupt" / "runs"
+    env = {**os.environ, "DEM_CAL_SCENES_DIR": str(fault_scenes)}
+    batch = subprocess.Popen([*DEM_CAL, "run", str(path)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                             text=True, env=env)
+    deadline = time.time() + 120
+    while time.time() < deadline and not list(runs.glob("*/result.json")):
+        time.sleep(0.2)
+    finished_before = {p.parent.name for p in runs.glob("*/result.json")}
+    batch.send_signal(signal.SIGINT)
+    _, err = batch.communicate(timeout=120)
+    assert batch.returncode == 130, err[-2000:]
+    assert "resumes" in err
+    time.sleep(1.0)
+    left = subprocess.run(["pgrep", "-f", str(fault_scenes / "faulty.py")], capture_output=True, text=True)
+    assert left.stdout.strip() == "", "YADE processes survived the Ctrl-C"
+    again = subprocess.run([*DEM_CAL, "run", str(path)], capture_output=True, text=True, timeout=300, env=env)
+    assert again.returncode == 0, again.stderr[-2000:]
+    assert _status(path)["counts"].get("ok") == 6
+    invocations = {d.name: len((d / "invocations.log").read_text().splitlines()) for d in runs.iterdir()}
+    assert all(invocations[r] == 1 for r in finished_before)
