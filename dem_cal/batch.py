@@ -22,7 +22,7 @@ from typing import Callable, Iterable
 from dem_cal.errors import StudyBusy
 from dem_cal.executors import make_executor
 from dem_cal.planning import plan
-from dem_cal.runner import RETRYABLE, check_yade, execute_run, kill_all, read_finished, write_params
+from dem_cal.runner import RETRYABLE, check_yade, execute_run, io_failure, kill_all, read_finished, write_params
 from dem_cal.store import Store
 from dem_cal.study import Study
 
@@ -107,7 +107,13 @@ def run(study: Study, plans: Iterable[str] | None = None, retry_failed: bool = F
 
         def submit(row: dict) -> None:
             rd = run_dir_of(study, row["run_id"])
-            write_params(rd, row)
+            try:
+                write_params(rd, row)
+            except OSError as exc:  # a full disk fails this run, not the batch
+                failed: Future = Future()
+                failed.set_result(io_failure(f"cannot write {rd / 'params.json'}: {exc}"))
+                pending[failed] = row
+                return
             store.mark_running(row["run_id"])
             future = executor.submit(execute_run, str(rd), script, ex["threads_per_job"], ex["timeout_s"], str(cache))
             pending[future] = row

@@ -17,9 +17,17 @@ class StudyError(DemCalError):
 
     exit_code = 2
 
+    MAX_REASON = 600  # a fuzzed 900 kB value must not become a 900 kB message
+
     def __init__(self, source: str, key_path: str, reason: str):
         self.source = source
+        if not key_path.isprintable():  # a fuzzed key with a newline or a control character in it
+            key_path = key_path.encode("unicode_escape").decode("ascii")
+        key_path = key_path if len(key_path) <= 200 else key_path[:160] + " ... " + key_path[-35:]
         self.key_path = key_path
+        reason = " ".join(reason.split())  # one paragraph, whatever the value quoted in it
+        if len(reason) > self.MAX_REASON:
+            reason = reason[: self.MAX_REASON - 40] + " ... " + reason[-35:]
         self.reason = reason
         where = f"{source}: {key_path}: " if key_path else f"{source}: "
         super().__init__(where + reason)

@@ -92,9 +92,23 @@ def execute_run(run_dir: str | os.PathLike, scene_script: str | os.PathLike, thr
     "diagnostics", "exit_code", "wall_time_s", "log_tail"}``.  Failure classes:
     ``timeout`` (the whole process group killed), ``crash`` (no result and a
     non-zero exit or a signal), ``bad_result`` (result.json unreadable), and
-    the scene's own (``exploded``, ``no_breakage``, ``scene_error`` ...).
+    the scene's own (``exploded``, ``no_breakage``, ``scene_error`` ...), and
+    ``io_error`` when the run directory cannot be written (a full disk).
     """
-    run_dir = Path(run_dir)
+    t0 = time.perf_counter()
+    try:
+        return _execute(Path(run_dir), scene_script, threads, timeout_s, cache_dir, python)
+    except OSError as exc:
+        return io_failure(f"the run directory {run_dir} cannot be written: {exc}", t0)
+
+
+def io_failure(reason: str, t0: float | None = None) -> dict:
+    """The outcome of a run whose files could not be written (not retried: a full disk stays full)."""
+    return {"status": "failed", "failure_class": "io_error", "reason": reason, "responses": {}, "diagnostics": {},
+            "exit_code": None, "wall_time_s": time.perf_counter() - t0 if t0 else 0.0, "log_tail": None}
+
+
+def _execute(run_dir: Path, scene_script, threads: int, timeout_s: float, cache_dir, python: str) -> dict:
     result_path = run_dir / "result.json"
     log_path = run_dir / "yade.log"
     result_path.unlink(missing_ok=True)
