@@ -132,3 +132,21 @@ def test_values_that_look_like_shell_code_never_reach_a_shell(tmp_path):
     assert params["shape_stl"] == str(odd.resolve())
     for name in ("PWNED", "PWNED2", "PWNED3"):
         assert not list(tmp_path.rglob(name)) and not Path(name).exists()
+
+
+# Relative difference between a two-thread and a one-thread run of the same run id on the same cached
+# packing, at the test fidelity (README, Hardening): OpenMP sums contact forces in another order.
+THREADS_TOLERANCE = {"peak_force_N": 0.05, "stiffness_N_m": 0.05, "apparent_young_modulus_Pa": 0.05}
+
+
+def test_one_thread_repeats_to_the_last_digit_and_two_threads_stay_within_tolerance(tmp_path):
+    from dem_cal.trying import try_scene
+
+    # one work folder: the packing built by the first run is the cache every later run reads, as in a study
+    runs = {name: try_scene("brazilian", {}, "test", 3, tmp_path, 600, threads)
+            for name, threads in (("one_a", 1), ("one_b", 1), ("two", 2))}
+    assert all(r["status"] == "ok" for r in runs.values())
+    assert runs["one_a"]["responses"] == runs["one_b"]["responses"]
+    for response, tol in THREADS_TOLERANCE.items():
+        one, two = runs["one_a"]["responses"][response], runs["two"]["responses"][response]
+        assert abs(two / one - 1) < tol, (response, one, two)
