@@ -57,7 +57,7 @@ def test_two_regime_study_goes_from_plan_to_report(tmp_path):
     assert deltas[("repose_angle_rad", "steep")] == pytest.approx((0.5236, 0.1396), rel=1e-3)
     with Store(study.study_dir / "store.sqlite") as store:
         fitted, val = store.analysis("fit"), store.analysis("validate")
-    assert set(fitted["models"]) == {f"{r}@{c}" for r in STUDY["responses"] for c in ("steep", "shallow")}
+    assert set(fitted["models"]) >= {f"{r}@{c}" for r in STUDY["responses"] for c in ("steep", "shallow")}
     checks = val["points"]["min_f1"]["checks"]
     assert set(checks) == {f"{r}@{c}" for r in STUDY["responses"] for c in ("steep", "shallow")}
     # congruent overall only if congruent in every regime

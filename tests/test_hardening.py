@@ -34,12 +34,18 @@ def ok_run_dirs(runs: Path) -> set[str]:
     return out
 
 
+def invocation_count(run_dir: Path) -> int:
+    return len((run_dir / "invocations.log").read_text().splitlines())
+
+
 def test_ten_random_kills_lose_nothing_and_rerun_nothing_finished(tmp_path, fault_scenes):
     path = write_study(tmp_path, faulty_study("kills"))
     study_dir = tmp_path / "studies" / "kills"
     runs = study_dir / "runs"
     rng = random.Random(20261213)
-    finished_at_some_kill: set[str] = set()
+    # invocations of each run when it was first seen finished: it must never be started after that
+    # (a run killed mid-way and started again before it finished legitimately has two)
+    seen_finished: dict[str, int] = {}
     for kill in range(10):
         proc = subprocess.Popen([*DEM_CAL, "run", str(path)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         if kill % 3 == 0:  # during start-up, planning and the first store writes
@@ -50,7 +56,8 @@ def test_ten_random_kills_lose_nothing_and_rerun_nothing_finished(tmp_path, faul
             while len(ok_run_dirs(runs)) == before and time.time() < deadline and proc.poll() is None:
                 time.sleep(0.05)
             time.sleep(rng.uniform(0.0, 0.8))
-        finished_at_some_kill |= ok_run_dirs(runs)
+        for r in ok_run_dirs(runs):
+            seen_finished.setdefault(r, invocation_count(runs / r))
         proc.send_signal(signal.SIGKILL)
         proc.wait()
         if (study_dir / "store.sqlite").exists():
@@ -65,8 +72,8 @@ def test_ten_random_kills_lose_nothing_and_rerun_nothing_finished(tmp_path, faul
     assert len(per_point) == 16 and all(n == 1 and ok == 1 for _, n, ok in per_point)
     invocations = {d.name: len((d / "invocations.log").read_text().splitlines()) for d in runs.iterdir()}
     assert len(invocations) == 16
-    assert all(invocations[r] == 1 for r in finished_at_some_kill), "a finished run ran again"
-    assert len(finished_at_some_kill) >= 4  # the kills did land in the middle of the batch
+    assert all(invocations[r] == n for r, n in seen_finished.items()), "a finished run ran again"
+    assert len(seen_finished) >= 4  # the kills did land in the middle of the batch
     left = subprocess.run(["pgrep", "-f", str(fault_scenes / "faulty.py")], capture_output=True, text=True)
     assert left.stdout.strip() == ""
 

@@ -1,4 +1,4 @@
-"""Layers point one way: doe/ knows nothing of dem_cal; scenes import only YADE, numpy, stdlib and their helper."""
+"""Layers point one way: doe/ knows nothing of dem_cal; scenes import only YADE, numpy, stdlib and their helpers."""
 import ast
 import sys
 from pathlib import Path
@@ -23,8 +23,9 @@ def test_numerical_packages_do_not_import_dem_cal():
             assert "dem_cal" not in imports(path), path
 
 
-def test_scenes_import_only_yade_numpy_stdlib_and_their_helper():
-    allowed = {"yade", "numpy", "scene_kit", "__main__"} | set(sys.stdlib_module_names)
+def test_scenes_import_only_yade_numpy_stdlib_and_their_helpers():
+    helpers = {p.stem for p in (ROOT / "yade_scenes").glob("*.py")}  # scene_kit, clump_templates, ...
+    allowed = {"yade", "numpy", "__main__"} | helpers | set(sys.stdlib_module_names)
     for path in (ROOT / "yade_scenes").glob("*.py"):
         extra = imports(path) - allowed
         assert not extra, (path.name, extra)
