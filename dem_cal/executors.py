@@ -97,6 +97,11 @@ class DaskExecutor(Executor):
         return getattr(self.client, "dashboard_link", None)
 
     def submit(self, fn, *args, **kwargs) -> Future:
+        """Submit ``execute_run(run_dir, script, threads, timeout_s, cache)`` as its worker-side task."""
+        from dem_cal.runner import execute_run
+
+        if fn is not execute_run:
+            raise TypeError("DaskExecutor runs only execute_run (as run_or_reuse or run_shipped on the worker)")
         run_dir, script, threads, timeout_s, cache = args
         if self.ship_results:
             params = (Path(run_dir) / "params.json").read_text()
