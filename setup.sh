@@ -14,6 +14,7 @@ as_root() { if [ "$(id -u)" -eq 0 ]; then "$@"; else sudo "$@"; fi; }
 need_apt=()
 [ -x /usr/bin/yade ] && ls /usr/lib/*/yade*/py/yade/__init__.py >/dev/null 2>&1 || need_apt+=(yade)
 /usr/bin/python3 -c 'import ensurepip, venv' 2>/dev/null || need_apt+=(python3-venv)
+/usr/bin/python3 -c 'import scipy' 2>/dev/null || need_apt+=(python3-scipy)  # the meta-particle helpers (graphs, k-d trees)
 command -v ss >/dev/null || need_apt+=(iproute2)
 command -v pgrep >/dev/null || need_apt+=(procps)
 if [ ${#need_apt[@]} -gt 0 ]; then

@@ -264,7 +264,8 @@ def scenes_cmd(as_json: bool) -> None:
         click.echo(f"{d.name}: {d.summary}")
         click.echo("  parameters:")
         for p in d.parameters.values():
-            allowed = f"[{p.minimum:g}, {p.maximum:g}]" if p.kind != "file" else f"file in {p.folder} or a path"
+            allowed = {"file": f"file in {p.folder} or a path", "choice": " | ".join(p.choices)}.get(
+                p.kind, f"[{p.minimum:g}, {p.maximum:g}]" if p.numeric else "")
             click.echo(f"    {p.name:28s} {p.unit:7s} default {p.default!s:<10} {allowed}  ({p.role})")
         click.echo("  responses:")
         for name, r in d.responses.items():

@@ -26,10 +26,16 @@ class Parameter:
     default: float | str
     minimum: float | None
     maximum: float | None
-    kind: str  # "float", "int" or "file"
+    kind: str  # "float", "int", "file" or "choice"
     role: str
     doc: str
     folder: Path | None = None  # where a "file" parameter's shipped files live
+    choices: tuple[str, ...] = ()  # the allowed values of a "choice" parameter
+
+    @property
+    def numeric(self) -> bool:
+        """Whether the parameter can be a design factor (files and choices cannot)."""
+        return self.kind in ("float", "int")
 
     def check(self, value: object, source: str, key_path: str, base: Path | None = None) -> float | int | str:
         """Return the value as the declared type, or raise StudyError naming the rule.
@@ -39,6 +45,10 @@ class Parameter:
         """
         if self.kind == "file":
             return self._check_file(value, source, key_path, base)
+        if self.kind == "choice":
+            if value not in self.choices:
+                raise StudyError(source, key_path, f"'{self.name}' must be one of {list(self.choices)}. Got {value!r}.")
+            return value
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise StudyError(source, key_path, f"'{self.name}' must be a number in {self.unit}. Got {value!r}.")
         if value != value or value in (float("inf"), float("-inf")):
@@ -136,7 +146,8 @@ def load_scene(name: str, folder: Path | None = None, source: str = "scene") -> 
         kind = spec.get("type", "float")
         shipped = folder / spec.get("folder", "shapes") if kind == "file" else None
         params[pname] = Parameter(pname, spec["unit"], spec["default"], spec.get("min"), spec.get("max"),
-                                  kind, spec.get("role", "fixed"), spec.get("doc", ""), shipped)
+                                  kind, spec.get("role", "fixed"), spec.get("doc", ""), shipped,
+                                  tuple(spec.get("choices", ())))
     fidelity = raw.get("fidelity") or {"default": {"defaults": {}}}
     for level, spec in fidelity.items():
         unknown = set(spec.get("defaults", {})) - set(params)

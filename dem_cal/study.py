@@ -347,9 +347,9 @@ def load_study(path: str | os.PathLike, study_dir: str | os.PathLike | None = No
     for i, f in enumerate(data["factors"]):
         key = f"factors[{i}]"
         p = param(f["name"], key + ".name")
-        if p.kind == "file":
-            raise StudyError(source, key + ".name", f"{f['name']!r} names a file: it can be fixed or a condition, "
-                             "not a factor.")
+        if not p.numeric:
+            raise StudyError(source, key + ".name", f"{f['name']!r} is a {p.kind}, not a number: it can be fixed or "
+                             "a condition, not a factor.")
         if any(g.name == f["name"] for g in factors):
             raise StudyError(source, key + ".name", f"factor {f['name']!r} is listed twice.")
         if f["name"] in fixed:

@@ -243,5 +243,5 @@ def test_a_file_parameter_cannot_be_a_factor(tmp_path):
     path = write_study(tmp_path, {"name": "x", "scene": "flow_device", "fidelity": "test",
                                   "factors": [{"name": "shape_stl", "low": 0, "high": 1, "unit": "-"}],
                                   "plans": [{"name": "ff", "design": "full_factorial"}]})
-    with pytest.raises(StudyError, match="names a file"):
+    with pytest.raises(StudyError, match="is a file, not a number"):
         load_study(path)

@@ -23,9 +23,10 @@ def test_numerical_packages_do_not_import_dem_cal():
             assert "dem_cal" not in imports(path), path
 
 
-def test_scenes_import_only_yade_numpy_stdlib_and_their_helpers():
+def test_scenes_import_only_yade_numpy_scipy_stdlib_and_their_helpers():
     helpers = {p.stem for p in (ROOT / "yade_scenes").glob("*.py")}  # scene_kit, clump_templates, ...
-    allowed = {"yade", "numpy", "__main__"} | helpers | set(sys.stdlib_module_names)
+    # scipy is Debian's python3-scipy, in YADE's interpreter (setup.sh installs it if missing)
+    allowed = {"yade", "numpy", "scipy", "__main__"} | helpers | set(sys.stdlib_module_names)
     for path in (ROOT / "yade_scenes").glob("*.py"):
         extra = imports(path) - allowed
         assert not extra, (path.name, extra)

@@ -1,0 +1,160 @@
+"""Bonded meta-particles (fragments, sieve sizes, strength distributions, host replacement) and the
+single-particle compression scene (small real YADE runs)."""
+import json
+import math
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from conftest import ROOT, SCENES, requires_yade
+
+sys.path.insert(0, str(SCENES))
+import meta_particles as mp  # noqa: E402
+
+
+def grid_of_spheres(nx, ny, nz, r=1.0):
+    idx = np.stack(np.meshgrid(np.arange(nx), np.arange(ny), np.arange(nz), indexing="ij"), -1).reshape(-1, 3)
+    return idx * 2.0 * r, np.full(len(idx), r)
+
+
+def test_fragments_are_the_components_of_the_intact_bond_graph():
+    # 7 spheres: a bonded triangle (0,1,2), a bonded pair (3,4) and two loose ones (5, 6)
+    centres = np.array([[0, 0, 0], [2, 0, 0], [1, 1.7, 0], [10, 0, 0], [12, 0, 0], [20, 0, 0], [30, 0, 0]], float)
+    radii = np.ones(7)
+    masses = np.array([1, 1, 1, 2, 2, 0.5, 0.25])
+    edges = [(0, 1), (1, 2), (2, 0), (3, 4)]
+    pieces = mp.fragments(centres, radii, masses, edges, rock_density=1.0)
+    assert [p["spheres"] for p in pieces] == [2, 3, 1, 1]
+    assert [p["mass_kg"] for p in pieces] == [4.0, 3.0, 0.5, 0.25]
+    assert pieces[0]["diameter_m"] == pytest.approx((6 * 4.0 / math.pi) ** (1 / 3))
+    # breaking the pair's bond splits it; no bond at all leaves single spheres
+    assert len(mp.fragments(centres, radii, masses, edges[:3], 1.0)) == 5
+    assert len(mp.fragments(centres, radii, masses, [], 1.0)) == 7
+    # the pair is a rod (sieve 2, it passes end-on), the triangle is not
+    assert mp.passing(pieces, [2.0, 100.0]) == pytest.approx([4.75 / 7.75, 1.0])
+
+
+def test_components_of_a_chain_and_a_ring():
+    assert len(set(mp.components(6, [(0, 1), (1, 2), (2, 3), (3, 4), (4, 5)]))) == 1
+    labels = mp.components(6, [(0, 1), (1, 2), (2, 0), (3, 4), (4, 5), (5, 3)])
+    assert len(set(labels)) == 2 and labels[0] == labels[2] != labels[3] == labels[5]
+
+
+@pytest.mark.parametrize("shape, expected", [
+    ((1, 1, 1), 2.0),                           # one sphere: its diameter
+    ((5, 1, 1), 2.0),                           # a rod passes end-on
+    ((3, 4, 5), 8.0),                           # a block: upright, the intermediate dimension
+    ((6, 5, 1), (10.0 + 2.0) / math.sqrt(2)),   # a flat plate passes turned 45 degrees
+])
+def test_sieve_size_of_simple_shapes(shape, expected):
+    centres, radii = grid_of_spheres(*shape)
+    assert mp.sieve_size(mp.principal_dimensions(centres, radii)) == pytest.approx(expected, rel=1e-9)
+
+
+def test_principal_dimensions_do_not_depend_on_orientation():
+    centres, radii = grid_of_spheres(3, 4, 6)
+    rot = mp.random_rotation(np.random.default_rng(3))
+    assert mp.principal_dimensions(centres @ rot.T, radii) == pytest.approx(mp.principal_dimensions(centres, radii))
+
+
+@pytest.mark.parametrize("distribution", ["weibull", "normal"])
+def test_strength_factors_have_mean_one_and_the_asked_scatter(distribution):
+    f = mp.strength_factors(200000, distribution, 0.3, np.random.default_rng(1))
+    assert f.mean() == pytest.approx(1.0, abs=0.005)
+    assert f.std() / f.mean() == pytest.approx(0.3, rel=0.02)
+    assert np.all(f > 0)
+    again = mp.strength_factors(200000, distribution, 0.3, np.random.default_rng(1))
+    assert np.array_equal(f, again)  # seeded
+
+
+def test_equal_strengths_and_bad_distribution():
+    assert np.array_equal(mp.strength_factors(5, "equal", 0.5, np.random.default_rng(0)), np.ones(5))
+    assert mp.weibull_modulus_for_cv(0.3) == pytest.approx(3.71, abs=0.02)  # tabulated Weibull cv
+    with pytest.raises(ValueError, match="weibull"):
+        mp.strength_factors(5, "lognormal", 0.3, np.random.default_rng(0))
+
+
+def test_bimodal_radii_hold_the_asked_volume_of_fines():
+    r = mp.fraction_radii(100000, 1e-3, 0.35, 0.3, 0.0, np.random.default_rng(2))
+    fine = r < 0.5e-3
+    v = r ** 3
+    assert v[fine].sum() / v.sum() == pytest.approx(0.3, abs=0.01)
+    assert set(np.round(r * 1e5).astype(int)) == {35, 100}
+
+
+def test_fill_keeps_only_spheres_inside_the_rock():
+    centres, radii = grid_of_spheres(10, 10, 10, r=0.05)
+    cell = (centres, radii, 1.0)  # a simple-cubic "cell" of edge 1
+    rock = mp.union_depth(np.array([[0.0, 0.0, 0.0]]), np.array([0.4]))
+    c, r = mp.fill(rock, (-0.4,) * 3, (0.4,) * 3, cell, np.random.default_rng(0))
+    assert len(r) > 50
+    assert np.all(np.linalg.norm(c, axis=1) + r <= 0.4 + 1e-12)  # wholly inside
+    c2, r2 = mp.fill(rock, (-0.4,) * 3, (0.4,) * 3, cell, np.random.default_rng(0), protrusion=1.0)
+    assert len(r2) > len(r) and np.all(np.linalg.norm(c2, axis=1) <= 0.4 + 1e-12)  # centres inside
+
+
+@requires_yade
+def test_host_replacement_bonds_each_meta_particle_to_itself_only(tmp_path):
+    out = subprocess.run(["/usr/bin/python3", str(ROOT / "tests" / "yade_checks" / "meta_particle_hosts.py"),
+                          str(tmp_path)], capture_output=True, text=True, timeout=600,
+                         env={**os.environ, "OMP_NUM_THREADS": "1"})
+    assert out.returncode == 0, out.stderr[-2000:]
+    got = json.loads(out.stdout.strip().splitlines()[-1])
+    assert len(got["clusters"]) == 10 and got["total_bonds"] > 100
+    assert got["near_pairs"] > 0  # neighbours were within the bonding range...
+    assert got["foreign_bonds"] == 0 and got["wall_bonds"] == 0  # ...and still no bond crosses
+    for c in got["clusters"]:
+        assert c["bonds"] >= c["spheres"] - 1  # enough to hold together
+        assert c["mass"] == pytest.approx(c["host_mass"], rel=1e-12)  # mass kept
+        assert np.linalg.norm(np.subtract(c["centroid"], c["host_pos"])) < 0.1 * 0.01  # in the host's place
+    # under gravity on the floor the meta-particles keep their shape: bonded distances within 0.1 %
+    assert got["broken"] == 0
+    assert got["max_distance_change"] < 1e-3
+
+
+@pytest.fixture(scope="module")
+def weak_and_strong(tmp_path_factory):
+    """Two test-fidelity runs on the same rocks, bond strengths 2x apart, side by side."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from dem_cal.trying import try_scene
+
+    work = tmp_path_factory.mktemp("single_particle")
+    runs = {"weak": {"bond_tensile_strength_Pa": 1.5e7, "bond_shear_strength_Pa": 3e7},
+            "strong": {"bond_tensile_strength_Pa": 3e7, "bond_shear_strength_Pa": 6e7}}
+    try_scene("single_particle", {"rocks": 1}, "test", 1, work, 600)  # builds the shared packing cell once
+    with ThreadPoolExecutor(2) as pool:
+        futures = {k: pool.submit(try_scene, "single_particle", v, "test", 1, work, 600) for k, v in runs.items()}
+        return {k: f.result() for k, f in futures.items()}
+
+
+@requires_yade
+def test_a_compression_run_breaks_the_rocks_and_reports_finite_forces(weak_and_strong):
+    out = weak_and_strong["strong"]
+    assert out["status"] == "ok", out.get("reason")
+    r = out["responses"]
+    assert r["rocks_broken"] == r["rocks_tested"] == 3
+    for key in ("median_break_force_N", "median_peak_force_N", "median_break_energy_J", "median_strength_Pa"):
+        assert math.isfinite(r[key]) and r[key] > 0, key
+    assert r["median_peak_force_N"] >= r["median_break_force_N"]
+    assert 0 < r["broken_bond_fraction"] < 1
+    assert 0.3 < r["packing_density"] < 0.75
+    import pandas as pd
+
+    series = pd.read_csv(f"{out['run_dir']}/series.csv")
+    rocks = series[series.series == "rocks"]
+    assert len(rocks) == 3 and (rocks.fragments >= 1).all()
+    psd = series[series.series == "fragment_psd"]
+    assert psd.passing_fraction.is_monotonic_increasing and psd.passing_fraction.iloc[-1] == pytest.approx(1.0)
+    curve = series[(series.series == "force_displacement") & (series.rock == 0)]
+    assert curve.force_N.max() == pytest.approx(rocks.peak_force_N.iloc[0])
+
+
+@requires_yade
+def test_stronger_bonds_give_higher_break_forces(weak_and_strong):
+    weak, strong = (weak_and_strong[k]["responses"] for k in ("weak", "strong"))
+    assert strong["median_break_force_N"] > 1.3 * weak["median_break_force_N"]
+    assert strong["spheres_per_rock"] == weak["spheres_per_rock"]  # the same rocks

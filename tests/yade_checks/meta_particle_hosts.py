@@ -1,0 +1,102 @@
+"""Replace settled host clumps and spheres by bonded meta-particles, in two rounds, and watch them under gravity.
+
+Usage: python3 meta_particle_hosts.py CACHE_DIR -> one JSON line (run by tests/test_meta_particles.py):
+  clusters: per meta-particle {round, host_mass, mass, host_pos, centroid (just after), spheres, bonds}
+  foreign_bonds: bonds joining two meta-particles or a meta-particle and anything else
+  wall_bonds: bonds touching the floor
+  max_distance_change: largest relative change of a bonded pair's distance over 4000 steps under gravity
+  broken: bonds broken meanwhile; near_pairs: sphere pairs of different meta-particles within the bonding range
+"""
+import json
+import os
+import sys
+
+import numpy as np
+
+os.environ["DEM_CAL_CACHE_DIR"] = sys.argv[1]
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "yade_scenes"))
+import clump_templates  # noqa: E402
+import flow_device  # noqa: E402
+import meta_particles  # noqa: E402
+from scene_kit import O  # noqa: E402
+from yade import utils  # noqa: E402
+from yade.wrapper import (  # noqa: E402
+    Bo1_Sphere_Aabb, Bo1_Wall_Aabb, ForceResetter, Ig2_Sphere_Sphere_ScGeom, Ig2_Wall_Sphere_ScGeom,
+    InsertionSortCollider, InteractionLoop, Ip2_JCFpmMat_JCFpmMat_JCFpmPhys,
+    Law2_ScGeom_JCFpmPhys_JointedCohesiveFrictionalPM, NewtonIntegrator,
+)
+
+size = 0.01
+cell = meta_particles.periodic_cell(size / 7, 0.4, 0.0, 0.2, 300, seed=0)
+O.reset()
+ip2, ig2, aabb = Ip2_JCFpmMat_JCFpmMat_JCFpmPhys(), Ig2_Sphere_Sphere_ScGeom(), Bo1_Sphere_Aabb()
+law = Law2_ScGeom_JCFpmPhys_JointedCohesiveFrictionalPM()
+O.engines = [ForceResetter(), InsertionSortCollider([aabb, Bo1_Wall_Aabb()]),
+             InteractionLoop([ig2, Ig2_Wall_Sphere_ScGeom()], [ip2], [law]),
+             NewtonIntegrator(damping=0.3, gravity=(0, 0, -9.81))]
+bonder = meta_particles.Bonder(ip2, ig2, aabb, 1e8, 0.3, 0.5, 2600.0, 1e7, 2e7, 1.25)
+floor = O.bodies.append(utils.wall(0.0, axis=2, sense=1, material=O.materials[bonder.inert]))
+
+# hosts: three 3-sphere rock clumps and two spheres in a touching row, then a second row on top
+template = clump_templates.template_for(os.path.join(os.path.dirname(flow_device.__file__), "shapes", "rock_a.stl"), 3)
+rng = np.random.default_rng(1)
+rows = []
+for z in (0.6 * size, 1.8 * size):
+    centres = np.array([[x * 0.98 * size, 0.0, z] for x in range(5)])
+    clumps, _ = flow_device.add_rocks(template, [size] * 3, centres[:3], rng, O.materials[bonder.inert])
+    spheres = [O.bodies.append(utils.sphere(tuple(c), size / 2, material=bonder.inert)) for c in centres[3:]]
+    rows.append(clumps + spheres)
+O.dt = 0.3 * size / 7 * np.sqrt(2600.0 / 1e8)
+for _ in range(3000):
+    O.step()
+
+clusters = []
+
+
+def replace(hosts, round_no):
+    info = [(O.bodies[h].state.mass, list(O.bodies[h].state.pos)) for h in hosts]
+    new = meta_particles.replace_hosts(hosts, cell, bonder, rng, "weibull", 0.3, protrusion=0.5)
+    for ids, (mass, pos) in zip(new, info):
+        m = np.array([O.bodies[i].state.mass for i in ids])
+        x = np.array([list(O.bodies[i].state.pos) for i in ids])
+        clusters.append({"round": round_no, "ids": ids, "host_mass": mass, "host_pos": pos,
+                         "centroid": (m @ x / m.sum()).tolist()})
+
+
+replace(rows[0], 1)
+for _ in range(500):
+    O.step()
+replace(rows[1], 2)  # touching the first round's meta-particles: only the new ones may bond, to themselves
+
+owner = {i: k for k, c in enumerate(clusters) for i in c["ids"]}
+bonds = [(i.id1, i.id2) for i in O.interactions if i.isReal and i.phys.isCohesive]
+foreign = sum(1 for a, b in bonds if a not in owner or b not in owner or owner[a] != owner[b])
+wall = sum(1 for a, b in bonds if floor in (a, b))
+ids = sorted(owner)
+xyz = np.array([list(O.bodies[i].state.pos) for i in ids])
+rad = np.array([O.bodies[i].shape.radius for i in ids])
+near = sum(1 for a in range(len(ids)) for b in range(a + 1, len(ids)) if owner[ids[a]] != owner[ids[b]]
+           and np.linalg.norm(xyz[a] - xyz[b]) < 1.25 * (rad[a] + rad[b]))
+
+
+def pair_lengths():
+    return np.array([np.linalg.norm(np.array(O.bodies[a].state.pos) - np.array(O.bodies[b].state.pos))
+                     for a, b in bonds])
+
+
+before = pair_lengths()
+broken0 = law.nbTensCracks + law.nbShearCracks
+for _ in range(4000):
+    O.step()
+after = pair_lengths()
+for c in clusters:
+    bodies = [O.bodies[i] for i in c["ids"]]
+    m = np.array([b.state.mass for b in bodies])
+    c.update(mass=float(m.sum()), spheres=len(bodies), bonds=sum(1 for a, b in bonds if owner[a] == owner[b] and
+                                                                 a in set(c["ids"])))
+    c.pop("ids")
+print(json.dumps({"clusters": clusters, "foreign_bonds": foreign, "wall_bonds": wall, "near_pairs": near,
+                  "max_distance_change": float(np.max(np.abs(after - before) / before)),
+                  "broken": int(law.nbTensCracks + law.nbShearCracks - broken0), "total_bonds": len(bonds)}))
+sys.stdout.flush()
+os._exit(0)

@@ -1,0 +1,417 @@
+"""Bonded meta-particles: rocks made of fraction spheres bonded to each other only.
+
+Every breakage scene (single particle, cone crusher, HPGR) builds its rocks
+here, with one recipe (documented in the README, "Meta-particles"):
+
+1. ``periodic_cell``: a dense periodic packing of fraction spheres with the
+   chosen size distribution (monosized, bimodal, or wide uniform), made once by
+   isotropic compression of a frictionless cloud and cached on disk.
+2. ``fill``: the cell is tiled over a rock's bounding box (random offset) and
+   the spheres lying wholly inside the rock are kept.  The rock is a closed
+   STL surface (``stl_depth``) or the union of a host clump's spheres
+   (``union_depth``); the solid fraction reached is reported.
+3. ``Bonder``: the spheres of each new meta-particle get their own JCFpm
+   material ``type`` for one bonding step with an enlarged interaction range.
+   JCFpm bonds only pairs of equal type, so bonds join spheres of one
+   meta-particle and never two rocks or a rock and a wall (type 0, no
+   strength).  Then every sphere is switched to an inert material (zero
+   strength): nothing bonds later, when fragments touch.  Bond strengths are
+   equal, or each bond's tensile and shear strength is scaled by one factor
+   from a Weibull or normal distribution of mean 1 (seeded numpy generator).
+4. ``fragments``: the connected components of the intact-bond graph, each
+   with mass, equivalent sphere diameter and sieve size; ``passing`` gives
+   the cumulative size distribution by mass.
+
+The geometry and graph parts are plain numpy/scipy (the tests run them
+without YADE); the functions that touch a simulation import YADE lazily.
+"""
+import math
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
+from scipy.special import gamma
+
+import clump_templates
+
+DISTRIBUTIONS = ("equal", "weibull", "normal")
+
+
+def random_rotation(rng):
+    """A uniformly random rotation matrix (from a normalised Gaussian quaternion)."""
+    q = rng.normal(size=4)
+    q /= np.linalg.norm(q)
+    w, x, y, z = q
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
+def fraction_radii(n, radius_m, fine_size_ratio, fine_volume_fraction, radius_spread, rng):
+    """Radii of ``n`` fraction spheres drawn from the distribution.
+
+    Coarse spheres of radius ``radius_m`` and, when ``fine_volume_fraction`` > 0,
+    fines of radius ``fine_size_ratio * radius_m`` making that fraction of the
+    solid volume (bimodal).  Each mode is uniform within +-``radius_spread``
+    (relative): spread > 0 with no fines is the "wide" distribution.
+    """
+    if not 0.0 <= fine_volume_fraction < 1.0:
+        raise ValueError("fine_volume_fraction must be in [0, 1), got %r" % fine_volume_fraction)
+    r_fine = fine_size_ratio * radius_m
+    # number fraction of fines from the volume fraction: n_f r_f^3 / (n_c r_c^3) = f / (1 - f)
+    ratio = fine_volume_fraction / (1.0 - fine_volume_fraction) / fine_size_ratio ** 3
+    p_fine = ratio / (1.0 + ratio)
+    fine = rng.random(n) < p_fine
+    base = np.where(fine, r_fine, radius_m)
+    return base * (1.0 + radius_spread * rng.uniform(-1.0, 1.0, n))
+
+
+def _loose_cloud(radii, solid_fraction, rng):
+    """Non-overlapping random centres in a periodic cube of the given solid fraction (largest first)."""
+    edge = (np.sum(4.0 / 3.0 * math.pi * radii ** 3) / solid_fraction) ** (1.0 / 3.0)
+    order = np.argsort(-radii)
+    centres = np.zeros((len(radii), 3))
+    placed_c, placed_r = [], []
+    for i in order:
+        for _ in range(2000):
+            c = rng.random(3) * edge
+            if placed_c:
+                d = np.asarray(placed_c) - c
+                d -= edge * np.round(d / edge)
+                if np.any(np.sum(d * d, axis=1) < (np.asarray(placed_r) + radii[i]) ** 2):
+                    continue
+            break
+        else:
+            raise RuntimeError("could not place a sphere in the loose cloud; lower the solid fraction")
+        centres[i] = c
+        placed_c.append(c)
+        placed_r.append(radii[i])
+    return centres, edge
+
+
+def periodic_cell(radius_m, fine_size_ratio, fine_volume_fraction, radius_spread, spheres, seed):
+    """A dense periodic packing: (centres (n, 3), radii (n,), cell edge) in m; cached on disk.
+
+    Frictionless isotropic compression (``PeriTriaxController``, strain rate
+    capped at 10/s) of a loose cloud to a mean stress of 1e-4 of the contact
+    modulus (overlaps ~1e-4 of a radius) with an unbalanced force below 0.02,
+    in a throwaway scene (``O.reset()`` before and after).  Measured: 0.633 for
+    monosized spheres (random close packing 0.64), 0.708 for 30 % fines by
+    volume at a size ratio of 0.35.
+    """
+    import scene_kit
+
+    key = {"kind": "meta_particle_cell", "radius_m": radius_m, "fine_size_ratio": fine_size_ratio,
+           "fine_volume_fraction": fine_volume_fraction, "radius_spread": radius_spread,
+           "spheres": int(spheres), "seed": int(seed)}
+
+    def build():
+        from yade import pack, utils
+        from yade.wrapper import (Bo1_Sphere_Aabb, ForceResetter, FrictMat, InsertionSortCollider,
+                                  InteractionLoop, Ig2_Sphere_Sphere_ScGeom, Ip2_FrictMat_FrictMat_FrictPhys,
+                                  Law2_ScGeom_FrictPhys_CundallStrack, NewtonIntegrator, PeriTriaxController)
+        from yade.minieigenHP import Matrix3
+        O = scene_kit.O
+        O.reset()
+        rng = np.random.default_rng(seed)
+        radii = fraction_radii(int(spheres), radius_m, fine_size_ratio, fine_volume_fraction, radius_spread, rng)
+        centres, edge = _loose_cloud(radii, 0.25, rng)
+        young = 1.0e8
+        O.periodic = True
+        O.cell.hSize = Matrix3(edge, 0, 0, 0, edge, 0, 0, 0, edge)
+        mat = O.materials.append(FrictMat(young=young, poisson=0.3, frictionAngle=0.0, density=2600.0))
+        for c, r in zip(centres, radii):
+            O.bodies.append(utils.sphere(tuple(c), float(r), material=mat))
+        O.engines = [
+            ForceResetter(),
+            InsertionSortCollider([Bo1_Sphere_Aabb()], verletDist=0.05 * radius_m),
+            InteractionLoop([Ig2_Sphere_Sphere_ScGeom()], [Ip2_FrictMat_FrictMat_FrictPhys()],
+                            [Law2_ScGeom_FrictPhys_CundallStrack()]),
+            PeriTriaxController(dynCell=True, mass=0.2, maxUnbalanced=0.02, relStressTol=0.02,
+                                goal=(-1e-4 * young,) * 3, stressMask=7, globUpdate=5, maxStrainRate=(10.0,) * 3,
+                                doneHook="O.pause()"),
+            NewtonIntegrator(damping=0.6),
+        ]
+        O.dt = 0.5 * utils.PWaveTimeStep()
+        O.run(400000, True)  # the doneHook pauses it once the stress is reached and balanced
+        sp = pack.SpherePack()
+        sp.fromSimulation()
+        O.reset()
+        O.periodic = False
+        return sp
+
+    sp, _ = scene_kit.cached_pack(key, build)
+    data = np.array([(c[0], c[1], c[2], r) for c, r in sp], dtype=float)
+    edge = float(sp.cellSize[0])
+    return np.mod(data[:, :3], edge), data[:, 3], edge
+
+
+def stl_depth(triangles, samples=20000, seed=0):
+    """depth(points): distance inside a closed surface (negative outside), to the surface sampling's accuracy."""
+    tree = cKDTree(clump_templates.surface_samples(triangles, n=samples, seed=seed))
+
+    def depth(points):
+        d, _ = tree.query(points)
+        inside = clump_templates.winding_number(points, triangles) >= 0.5
+        return np.where(inside, d, -d)
+
+    return depth
+
+
+def union_depth(centres, radii):
+    """depth(points) inside a union of spheres (a host clump): max over members of R_i - |x - c_i|."""
+    centres = np.asarray(centres, float)
+    radii = np.asarray(radii, float)
+
+    def depth(points):
+        dist = np.linalg.norm(points[:, None, :] - centres[None], axis=2)
+        return np.max(radii[None] - dist, axis=1)
+
+    return depth
+
+
+def fill(depth, lo, hi, cell, rng, protrusion=0.0):
+    """Fraction spheres of a tiled periodic ``cell`` inside a rock.
+
+    ``depth`` gives the distance inside the rock; ``lo``/``hi`` bound it (m).
+    A sphere is kept when at most ``protrusion`` of its radius sticks out
+    (0: wholly inside, 1: centre inside).  The tiling starts at a random
+    offset so two rocks of one shape differ.  Returns (centres, radii).
+    """
+    centres, radii, edge = cell
+    lo = np.asarray(lo, float)
+    hi = np.asarray(hi, float)
+    start = lo - rng.random(3) * edge
+    counts = np.ceil((hi - start) / edge).astype(int)
+    shifts = np.stack(np.meshgrid(*[np.arange(n) for n in counts], indexing="ij"), axis=-1).reshape(-1, 3) * edge
+    pts = (start + shifts[:, None, :] + centres[None]).reshape(-1, 3)
+    rad = np.tile(radii, len(shifts))
+    slack = rad[:, None] * protrusion
+    box = np.all((pts - rad[:, None] + slack >= lo) & (pts + rad[:, None] - slack <= hi), axis=1)
+    pts, rad = pts[box], rad[box]
+    keep = depth(pts) >= rad * (1.0 - protrusion)
+    return pts[keep], rad[keep]
+
+
+def solid_fraction(radii, volume_m3):
+    """Volume of the spheres over the volume they fill (the packing density)."""
+    return float(np.sum(4.0 / 3.0 * math.pi * np.asarray(radii) ** 3) / volume_m3)
+
+
+def weibull_modulus_for_cv(cv):
+    """Weibull shape m whose distribution has coefficient of variation ``cv`` (bisection on ln m)."""
+    def cv_of(m):
+        g1, g2 = gamma(1 + 1 / m), gamma(1 + 2 / m)
+        return math.sqrt(g2 / g1 ** 2 - 1)
+
+    lo, hi = math.log(0.2), math.log(200.0)
+    for _ in range(80):
+        mid = 0.5 * (lo + hi)
+        if cv_of(math.exp(mid)) > cv:
+            lo = mid
+        else:
+            hi = mid
+    return math.exp(0.5 * (lo + hi))
+
+
+def strength_factors(n, distribution, cv, rng):
+    """Per-bond strength multipliers of mean 1: equal, Weibull or normal (truncated at 0.05) with the given cv."""
+    if distribution not in DISTRIBUTIONS:
+        raise ValueError("bond strength distribution must be one of %s, got %r" % (DISTRIBUTIONS, distribution))
+    if distribution == "equal" or cv <= 0:
+        return np.ones(n)
+    if distribution == "weibull":
+        m = weibull_modulus_for_cv(cv)
+        return rng.weibull(m, n) / gamma(1 + 1 / m)
+    return np.maximum(rng.normal(1.0, cv, n), 0.05)
+
+
+class Bonder:
+    """Bonds newly inserted meta-particles, each to itself only (JCFpm law).
+
+    ``ip2``, ``ig2`` and ``aabb`` are the scene's JCFpm Ip2, sphere-sphere Ig2
+    and sphere bounding-box functors; their ranges are enlarged for the one
+    bonding step and restored after it.
+    """
+
+    def __init__(self, ip2, ig2, aabb, young, stiffness_ratio, friction_angle, density,
+                 tensile_strength, cohesion, interaction_range):
+        from yade.wrapper import JCFpmMat
+        import scene_kit
+
+        self.O = scene_kit.O
+        self.ip2, self.ig2, self.aabb = ip2, ig2, aabb
+        self.range = interaction_range
+        self.props = dict(young=young, poisson=stiffness_ratio, frictionAngle=friction_angle, density=density)
+        self.strengths = dict(tensileStrength=tensile_strength, cohesion=cohesion)
+        self._mat = JCFpmMat
+        self.inert = self.O.materials.append(JCFpmMat(type=0, tensileStrength=0.0, cohesion=0.0, **self.props))
+        self.next_type = 1
+        ip2.cohesiveTresholdIteration = 0  # no bond until bond() opens a one-step window (negative = always)
+
+    def bonding_material(self):
+        """A material of a fresh type: give it to the spheres of one new meta-particle."""
+        mat = self.O.materials.append(self._mat(type=self.next_type, **self.strengths, **self.props))
+        self.next_type += 1
+        return mat
+
+    def bond(self, clusters, distribution="equal", cv=0.0, rng=None):
+        """One bonding step for ``clusters`` (lists of body ids); returns the bonds made as (id1, id2) pairs.
+
+        Raises RuntimeError if a bond joined two clusters (it cannot, by the types; checked anyway).
+        """
+        O = self.O
+        owner = {i: k for k, ids in enumerate(clusters) for i in ids}
+        self.ip2.cohesiveTresholdIteration = O.iter + 1
+        self.aabb.aabbEnlargeFactor = self.range
+        self.ig2.interactionDetectionFactor = self.range
+        O.step()
+        self.aabb.aabbEnlargeFactor = 1.0
+        self.ig2.interactionDetectionFactor = 1.0
+        self.ip2.cohesiveTresholdIteration = 0
+        inert = O.materials[self.inert]
+        for i in owner:
+            O.bodies[i].material = inert
+        bonds = []
+        for inter in O.interactions:
+            if not (inter.isReal and inter.phys.isCohesive):
+                continue
+            a, b = inter.id1, inter.id2
+            if a in owner or b in owner:
+                if owner.get(a, -1) != owner.get(b, -2):
+                    raise RuntimeError("bond %d-%d joins two meta-particles" % (a, b))
+                bonds.append((min(a, b), max(a, b), inter))
+        bonds.sort(key=lambda t: t[:2])
+        factors = strength_factors(len(bonds), distribution, cv, rng or np.random.default_rng(0))
+        for (_, _, inter), f in zip(bonds, factors):
+            inter.phys.FnMax *= f
+            inter.phys.FsMax *= f
+        return [(a, b) for a, b, _ in bonds]
+
+
+def add_spheres(centres, radii, material, mass_kg, velocity=(0, 0, 0), angular_velocity=(0, 0, 0), centre=None):
+    """Append fraction spheres whose masses sum to ``mass_kg`` (shared in proportion to volume); their ids.
+
+    The velocity field is that of a rigid body (``velocity`` at ``centre`` plus
+    ``angular_velocity`` x r), so a replaced host keeps its motion.
+    """
+    from yade import utils
+    import scene_kit
+
+    O = scene_kit.O
+    vol = 4.0 / 3.0 * math.pi * np.asarray(radii) ** 3
+    rho = mass_kg / vol.sum()
+    c0 = np.asarray(centre if centre is not None else centres.mean(axis=0), float)
+    v0 = np.asarray(velocity, float)
+    w = np.asarray(angular_velocity, float)
+    ids = []
+    for c, r, v in zip(centres, radii, vol):
+        b = utils.sphere(tuple(c), float(r), material=material)
+        b.state.mass = rho * v
+        b.state.inertia = (0.4 * rho * v * r * r,) * 3
+        b.state.vel = tuple(v0 + np.cross(w, c - c0))
+        ids.append(O.bodies.append(b))
+    return ids
+
+
+def replace_hosts(host_ids, cell, bonder, rng, distribution="equal", cv=0.0, protrusion=0.0):
+    """Replace host bodies (spheres or clumps) by bonded meta-particles in their place; new id lists.
+
+    Each host's volume (the union of its spheres, so its position and
+    orientation come with it) is filled from ``cell``; the host's mass,
+    velocity and spin go to the new spheres; the host is erased.  All new
+    meta-particles are bonded in one step.
+    """
+    import scene_kit
+
+    O = scene_kit.O
+    clusters = []
+    for hid in host_ids:
+        host = O.bodies[hid]
+        members = [O.bodies[m] for m in host.shape.members.keys()] if host.isClump else [host]
+        mc = np.array([[m.state.pos[k] for k in range(3)] for m in members])
+        mr = np.array([m.shape.radius for m in members])
+        centres, radii = fill(union_depth(mc, mr), (mc - mr[:, None]).min(axis=0), (mc + mr[:, None]).max(axis=0),
+                              cell, rng, protrusion)
+        if len(radii) == 0:
+            raise ValueError("host %d is smaller than one fraction sphere: lower the fraction radius" % hid)
+        st = host.state
+        pos = np.array([st.pos[k] for k in range(3)])
+        mass, vel, spin = st.mass, tuple(st.vel), tuple(st.angVel)
+        O.bodies.erase(hid, host.isClump)  # a clump goes with its members
+        clusters.append(add_spheres(centres, radii, bonder.bonding_material(), mass, vel, spin, pos))
+    bonder.bond(clusters, distribution, cv, rng)
+    return clusters
+
+
+def intact_bonds(ids):
+    """(id1, id2) of the unbroken bonds between the given bodies."""
+    import scene_kit
+
+    O = scene_kit.O
+    wanted = set(ids)
+    return [(i.id1, i.id2) for i in O.interactions
+            if i.isReal and i.phys.isCohesive and i.id1 in wanted and i.id2 in wanted]
+
+
+def components(n, edges):
+    """Labels of the connected components of a graph on n nodes (0..n-1) with the given edges."""
+    if n == 0:
+        return np.zeros(0, dtype=int)
+    e = np.asarray(edges, dtype=int).reshape(-1, 2)
+    graph = coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n))
+    return connected_components(graph, directed=False)[1]
+
+
+def principal_dimensions(centres, radii):
+    """Extents (L >= I >= S, m) of a set of spheres along the principal axes of their volume distribution."""
+    centres = np.asarray(centres, float).reshape(-1, 3)
+    radii = np.asarray(radii, float)
+    w = radii ** 3 if np.any(radii > 0) else np.ones(len(radii))  # points alone (a surface's vertices)
+    mean = (w[:, None] * centres).sum(axis=0) / w.sum()
+    rel = centres - mean
+    cov = (w[:, None] * rel).T @ rel / w.sum()
+    _, axes = np.linalg.eigh(cov)
+    proj = rel @ axes
+    ext = (proj + radii[:, None]).max(axis=0) - (proj - radii[:, None]).min(axis=0)
+    return tuple(sorted(ext, reverse=True))
+
+
+def sieve_size(dims):
+    """Smallest square aperture a body of principal dimensions L >= I >= S passes.
+
+    It passes with L along the sieve normal when its S x I cross-section fits
+    the square: upright (a = I) or turned 45 degrees (a = (I + S)/sqrt 2, smaller
+    for flat pieces, S < 0.41 I); these are the two extremes of the turn angle.
+    """
+    _, i, s = dims
+    return min(i, (i + s) / math.sqrt(2.0))
+
+
+def fragments(centres, radii, masses, edges, rock_density):
+    """Fragments of one rock from its intact-bond graph (edges index into the arrays).
+
+    Returns a list of dicts: spheres, mass_kg, diameter_m (equivalent sphere of
+    the rock's solid density), sieve_m; largest first.
+    """
+    centres = np.asarray(centres, float).reshape(-1, 3)
+    radii = np.asarray(radii, float)
+    masses = np.asarray(masses, float)
+    labels = components(len(radii), edges)
+    out = []
+    for k in np.unique(labels):
+        sel = labels == k
+        m = float(masses[sel].sum())
+        out.append({"spheres": int(sel.sum()), "mass_kg": m,
+                    "diameter_m": (6.0 * m / (math.pi * rock_density)) ** (1.0 / 3.0),
+                    "sieve_m": sieve_size(principal_dimensions(centres[sel], radii[sel]))})
+    return sorted(out, key=lambda f: -f["mass_kg"])
+
+
+def passing(pieces, sieves_m):
+    """Cumulative mass fraction passing each sieve (pieces with sieve_m <= aperture)."""
+    sizes = np.array([p["sieve_m"] for p in pieces])
+    mass = np.array([p["mass_kg"] for p in pieces])
+    total = mass.sum()
+    return [float(mass[sizes <= a].sum() / total) if total > 0 else float("nan") for a in sieves_m]

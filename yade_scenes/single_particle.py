@@ -1,0 +1,277 @@
+"""Single-particle compression: bonded rocks crushed one by one between flat platens.
+
+Spec sheet (``single_particle.json`` is the machine-readable copy):
+
+* Rocks: ``rocks`` meta-particles per run (meta_particles), tested one after
+  the other in fresh scenes.  Each is a generated irregular rock
+  (``generated_shapes`` = 1: clump_templates.random_rock with its own seed and
+  random aspect ratios, so a run samples a population of shapes) or the STL
+  ``shape_stl`` (= 0), in a random orientation (seeded by the run's seed and
+  ``orientation_seed``), then turned onto its stable face of the convex hull
+  (where the centroid projects inside; the nearest to the random "down"), as a
+  rock placed on a press platen settles.  It is scaled so that its sieve size
+  (meta_particles.sieve_size) is ``size_m``, with mass ``density_kg_m3`` times
+  its volume, shared by the fraction spheres.
+* Bonds: JCFpm, inside the rock only; strengths ``bond_tensile_strength_Pa``
+  and ``bond_shear_strength_Pa`` (stresses on pi min(R1,R2)^2), scaled per bond
+  by a factor of mean 1 and coefficient of variation ``bond_strength_cv`` from
+  the ``bond_strength_distribution`` (equal, weibull, normal).
+* Loading: the bottom platen is fixed, the top one comes down at
+  ``loading_rate_m_s`` after a ramp of ``ramp_steps``; no gravity (a rock's
+  weight is < 1e-4 of its break force).
+* First breakage: the first significant load drop, i.e. the force falls below
+  (1 - ``break_drop_fraction``) of its running maximum while bonds have broken
+  (a drop with no broken bond is the rock re-seating, not breaking).  The
+  break force is that running maximum.
+* End of a rock: ``post_break_strain`` x height more displacement after the
+  first breakage, or the force below ``residual_force_fraction`` of the peak,
+  or the displacement limit ``max_strain`` x height (the rock did not break).
+
+Responses are statistics over the rocks that broke: median and log-standard
+deviation of the break force, strength 2.8 F/(pi d^2) with d = ``size_m``
+(Hiramatsu & Oka 1966, the same formula as for the lab data), peak force,
+energy to first breakage, fragments (components of the intact-bond graph
+holding at least ``fragment_min_spheres`` spheres), largest fragment, product
+size by sieve, broken-bond fraction.  Series: force against displacement per
+rock, one row per rock, and the pooled fragment size distribution.
+"""
+import math
+import os
+import sys
+import time
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(sys.argv[0])))  # the yade launcher sets __file__ to itself
+import scene_kit  # noqa: E402
+from scene_kit import O, SceneFailure  # noqa: E402
+
+import numpy as np  # noqa: E402
+from scipy.spatial import ConvexHull  # noqa: E402
+from yade import utils  # noqa: E402
+from yade.wrapper import (  # noqa: E402
+    Bo1_Sphere_Aabb, Bo1_Wall_Aabb, ForceResetter, Ig2_Sphere_Sphere_ScGeom, Ig2_Wall_Sphere_ScGeom,
+    InsertionSortCollider, InteractionLoop, Ip2_JCFpmMat_JCFpmMat_JCFpmPhys, JCFpmMat,
+    Law2_ScGeom_JCFpmPhys_JointedCohesiveFrictionalPM, NewtonIntegrator,
+)
+
+import clump_templates  # noqa: E402
+import meta_particles  # noqa: E402
+
+CHUNK_STEPS = 50
+HEALTH_EVERY_CHUNKS = 6
+SIEVES_RELATIVE = (0.05, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.2)  # x size_m
+
+
+def rotation_between(a, b):
+    """Rotation matrix turning unit vector a onto unit vector b (Rodrigues)."""
+    v = np.cross(a, b)
+    c = float(np.dot(a, b))
+    if np.linalg.norm(v) < 1e-12:
+        return np.eye(3) if c > 0 else np.diag([1.0, -1.0, -1.0])
+    k = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
+    return np.eye(3) + k + k @ k / (1.0 + c)
+
+
+def resting_rotation(points, centroid):
+    """Rotation putting the body on its stable hull face nearest to "down" (-z) in its current orientation.
+
+    A face is stable when the centroid projects inside it.
+    """
+    hull = ConvexHull(points)
+    down = np.array([0.0, 0.0, -1.0])
+    best, best_dot = None, -2.0
+    for simplex, eq in zip(hull.simplices, hull.equations):
+        n = eq[:3]
+        a, b, c = points[simplex]
+        p = centroid - (np.dot(n, centroid) + eq[3]) * n
+        v0, v1, v2 = b - a, c - a, p - a
+        d00, d01, d11, d20, d21 = v0 @ v0, v0 @ v1, v1 @ v1, v2 @ v0, v2 @ v1
+        den = d00 * d11 - d01 * d01
+        if den <= 0:
+            continue
+        u = (d11 * d20 - d01 * d21) / den
+        w = (d00 * d21 - d01 * d20) / den
+        if u >= 0 and w >= 0 and u + w <= 1 and n @ down > best_dot:
+            best, best_dot = n, n @ down
+    return rotation_between(best, down) if best is not None else np.eye(3)
+
+
+def rock_surface(p, seed, rng):
+    """Triangles (m) of one rock: shaped, randomly oriented, resting on z = 0, sieve size ``size_m``."""
+    if p["generated_shapes"]:
+        tri = clump_templates.random_rock(seed, aspect=(1.0, rng.uniform(0.6, 0.95), rng.uniform(0.45, 0.8)))
+    else:
+        tri = clump_templates.read_stl(p["shape_stl"])
+    tri = tri - tri.reshape(-1, 3).mean(axis=0)
+    tri = tri @ meta_particles.random_rotation(rng).T
+    verts = tri.reshape(-1, 3)
+    tri = tri @ resting_rotation(verts, verts.mean(axis=0)).T
+    verts = tri.reshape(-1, 3)
+    dims = meta_particles.principal_dimensions(verts, np.zeros(len(verts)))
+    tri = tri * (p["size_m"] / meta_particles.sieve_size(dims))
+    return tri - np.array([0.0, 0.0, tri[:, :, 2].min()])
+
+
+def build_rock(ctx, cell, k, rng):
+    """Fill rock k, put it between the platens and bond it; returns what the loading loop needs."""
+    p = ctx.params
+    O.reset()
+    tri = rock_surface(p, ctx.seed * 1000 + int(p["orientation_seed"]) * 100 + k, rng)
+    verts = tri.reshape(-1, 3)
+    centres, radii = meta_particles.fill(meta_particles.stl_depth(tri, seed=k), verts.min(axis=0),
+                                         verts.max(axis=0), cell, rng, p["surface_protrusion"])
+    if len(radii) < 8:
+        raise SceneFailure("bad_params", "only %d fraction spheres fit a %.3g m rock: lower fraction_radius_m"
+                           % (len(radii), p["size_m"]))
+    volume = clump_templates.mesh_volume(tri)
+    centres[:, 2] -= (centres[:, 2] - radii).min()  # resting on the bottom platen
+    height = float((centres[:, 2] + radii).max())
+
+    ip2 = Ip2_JCFpmMat_JCFpmMat_JCFpmPhys()
+    ig2 = Ig2_Sphere_Sphere_ScGeom()
+    aabb = Bo1_Sphere_Aabb()
+    law = Law2_ScGeom_JCFpmPhys_JointedCohesiveFrictionalPM()
+    O.engines = [
+        ForceResetter(),
+        InsertionSortCollider([aabb, Bo1_Wall_Aabb()]),
+        InteractionLoop([ig2, Ig2_Wall_Sphere_ScGeom()], [ip2], [law]),
+        NewtonIntegrator(damping=p["damping"], gravity=(0, 0, 0)),
+    ]
+    bonder = meta_particles.Bonder(ip2, ig2, aabb, p["young_modulus_Pa"], p["stiffness_ratio"],
+                                   p["friction_angle_rad"], p["density_kg_m3"], p["bond_tensile_strength_Pa"],
+                                   p["bond_shear_strength_Pa"], p["interaction_range"])
+    platen = O.materials.append(JCFpmMat(type=0, young=p["young_modulus_Pa"], poisson=p["stiffness_ratio"],
+                                         frictionAngle=p["platen_friction_angle_rad"], density=7800.0))
+    bottom = O.bodies.append(utils.wall(0.0, axis=2, sense=1, material=platen))
+    top = O.bodies.append(utils.wall(height, axis=2, sense=-1, material=platen))
+    mass = p["density_kg_m3"] * volume
+    ids = meta_particles.add_spheres(centres, radii, bonder.bonding_material(), mass)
+    rho_eff = mass / float(np.sum(4.0 / 3.0 * math.pi * radii ** 3))
+    O.dt = p["timestep_safety"] * float(radii.min()) * math.sqrt(rho_eff / p["young_modulus_Pa"])
+    bonds = bonder.bond([ids], p["bond_strength_distribution"], p["bond_strength_cv"], rng)
+    if not bonds:
+        raise SceneFailure("bad_params", "no bond formed inside the rock: raise interaction_range")
+    return {"ids": ids, "top": top, "bottom": bottom, "law": law, "bonds": len(bonds), "height": height,
+            "mass": mass, "volume": volume, "packing_density": meta_particles.solid_fraction(radii, volume)}
+
+
+def compress(p, rock):
+    """Load one rock; returns its force-displacement record and break measures."""
+    top, bottom, law, height = rock["top"], rock["bottom"], rock["law"], rock["height"]
+    limit = p["max_strain"] * height
+    v_max = p["loading_rate_m_s"]
+    margin = 5.0 * height
+    box_lo, box_hi = (-margin, -margin, -margin), (margin, margin, margin)
+    disp, force = [0.0], [0.0]
+    running_max, first, stop, chunk = 0.0, None, None, 0
+    step0 = O.iter
+    while stop is None:
+        O.bodies[top].state.vel = (0, 0, -v_max * min(1.0, (O.iter - step0) / float(p["ramp_steps"])))
+        scene_kit.advance(CHUNK_STEPS)
+        chunk += 1
+        d = height - O.bodies[top].state.pos[2]
+        f = 0.5 * (O.forces.f(top)[2] - O.forces.f(bottom)[2])
+        if not math.isfinite(f):
+            raise SceneFailure("exploded", "platen force is %r at step %d" % (f, O.iter))
+        disp.append(d)
+        force.append(f)
+        if chunk % HEALTH_EVERY_CHUNKS == 0:
+            scene_kit.check_health(box_lo, box_hi, 1e3 * v_max + 10.0)
+        broken = law.nbTensCracks + law.nbShearCracks
+        running_max = max(running_max, f)
+        if first is None and broken > 0 and f < (1.0 - p["break_drop_fraction"]) * running_max:
+            first = int(np.argmax(force))
+        peak = max(force)
+        if first is not None and (d >= disp[first] + p["post_break_strain"] * height
+                                  or f < p["residual_force_fraction"] * peak):
+            stop = "broken"
+        elif d >= limit:
+            stop = "displacement_limit"
+    disp, force = np.asarray(disp), np.asarray(force)
+    out = {"disp": disp, "force": force, "broken": first is not None, "peak": float(force.max()),
+           "tension_breaks": int(law.nbTensCracks), "shear_breaks": int(law.nbShearCracks)}
+    if first is not None:
+        out.update(break_force=float(force[first]), break_disp=float(disp[first]),
+                   break_energy=float(np.trapz(force[: first + 1], disp[: first + 1])))
+    return out
+
+
+def rock_fragments(p, rock):
+    ids = rock["ids"]
+    index = {b: i for i, b in enumerate(ids)}
+    bodies = [O.bodies[i] for i in ids]
+    centres = np.array([[b.state.pos[k] for k in range(3)] for b in bodies])
+    radii = np.array([b.shape.radius for b in bodies])
+    masses = np.array([b.state.mass for b in bodies])
+    edges = [(index[a], index[b]) for a, b in meta_particles.intact_bonds(ids)]
+    return meta_particles.fragments(centres, radii, masses, edges, p["density_kg_m3"]), len(edges)
+
+
+def simulate(ctx):
+    p = ctx.params
+    rng = np.random.default_rng(ctx.seed)
+    with ctx.timer("packing_s"):
+        cell = meta_particles.periodic_cell(p["fraction_radius_m"], p["fine_size_ratio"], p["fine_volume_fraction"],
+                                            p["radius_spread"], p["cell_spheres"], seed=0)
+    sieves = [p["size_m"] * s for s in SIEVES_RELATIVE]
+    curves, table, pooled = [], [], []
+    t_step = 0.0
+    for k in range(int(p["rocks"])):
+        rock = build_rock(ctx, cell, k, rng)
+        t0 = time.perf_counter()
+        rec = compress(p, rock)
+        t_step += time.perf_counter() - t0
+        pieces, intact = rock_fragments(p, rock)
+        big = [f for f in pieces if f["spheres"] >= p["fragment_min_spheres"]]
+        pooled += pieces
+        curves += [(k, d, f) for d, f in zip(rec["disp"], rec["force"])]
+        table.append({
+            "rock": k, "broken": float(rec["broken"]), "break_force_N": rec.get("break_force", float("nan")),
+            "peak_force_N": rec["peak"], "break_displacement_m": rec.get("break_disp", float("nan")),
+            "break_energy_J": rec.get("break_energy", float("nan")), "height_m": rock["height"],
+            "mass_kg": rock["mass"], "spheres": len(rock["ids"]), "bonds": rock["bonds"],
+            "packing_density": rock["packing_density"], "fragments": len(big),
+            "largest_fragment_fraction": pieces[0]["mass_kg"] / rock["mass"] if pieces else float("nan"),
+            "broken_bond_fraction": 1.0 - intact / float(rock["bonds"]),
+        })
+    ctx.timings["stepping_s"] = t_step
+    columns = list(table[0])
+    ctx.add_series("force_displacement", ["rock", "platen_displacement_m", "force_N"], curves)
+    ctx.add_series("rocks", columns, [[row[c] for c in columns] for row in table])
+    psd = meta_particles.passing(pooled, sieves)
+    ctx.add_series("fragment_psd", ["sieve_m", "passing_fraction"], list(zip(sieves, psd)))
+
+    broken = [r for r in table if r["broken"]]
+    counts = {"rocks_tested": len(table), "rocks_broken": len(broken),
+              "spheres_per_rock": float(np.mean([r["spheres"] for r in table])),
+              "bonds_per_rock": float(np.mean([r["bonds"] for r in table])),
+              "packing_density": float(np.mean([r["packing_density"] for r in table])),
+              "simulated_time_s": O.time}
+    if not broken:
+        raise SceneFailure("no_breakage", "none of the %d rocks broke before the displacement limit (%.3g of its "
+                           "height)" % (len(table), p["max_strain"]), counts)
+
+    def med(key):
+        return float(np.median([r[key] for r in broken]))
+
+    forces = np.array([r["break_force_N"] for r in broken])
+    f50 = float(np.median(forces))
+    responses = {
+        "median_break_force_N": f50,
+        "break_force_log_std": float(np.std(np.log(forces), ddof=1)) if len(forces) > 1 else float("nan"),
+        "mean_break_force_N": float(forces.mean()),
+        "median_strength_Pa": 2.8 * f50 / (math.pi * p["size_m"] ** 2),
+        "median_peak_force_N": med("peak_force_N"),
+        "median_break_energy_J": med("break_energy_J"),
+        "median_fragments": med("fragments"),
+        "median_largest_fragment_fraction": med("largest_fragment_fraction"),
+        "broken_bond_fraction": float(np.mean([r["broken_bond_fraction"] for r in table])),
+        "product_p50_m": float(np.interp(0.5, psd, sieves)),
+        **counts,
+    }
+    return {"responses": responses, "diagnostics": {"cell_spheres": int(len(cell[1])),
+                                                    "cell_solid_fraction": meta_particles.solid_fraction(
+                                                        cell[1], cell[2] ** 3)}}
+
+
+if __name__ == "__main__":
+    scene_kit.main(simulate)
