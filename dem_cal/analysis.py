@@ -26,7 +26,7 @@ from doe.screening import interaction_effects, lenth, main_effects
 from dem_cal.errors import DemCalError
 from dem_cal.results import results_frame
 from dem_cal.store import Store
-from dem_cal.study import TWO_LEVEL_DESIGNS, Study
+from dem_cal.study import Study, is_two_level
 from surrogates import PolynomialSurface, sobol_indices, standard_terms
 
 WALL_TIME = "wall_time_s"
@@ -66,7 +66,7 @@ def _screen_plan(study: Study) -> dict:
     if name:
         return study.plan(name)
     for plan in study.plans:
-        if plan["design"] in TWO_LEVEL_DESIGNS:
+        if is_two_level(plan):
             return plan
     raise StageOrderError(f"{study.path}: screening needs a two-level plan (plackett_burman, fractional_factorial, "
                           f"full_factorial or foldover); the study has {[p['design'] for p in study.plans]}.")
@@ -101,6 +101,10 @@ def screen(study: Study) -> dict:
                 method = "anova"
                 strength = -np.log(np.clip(p_values, 1e-300, 1.0))
                 extra = {"p_values": p_values.tolist(), "dof_error": dof}
+            elif len(factors) < 3:
+                raise StageOrderError(f"{study.path}: screening {len(factors)} factor(s) with {len(y)} runs leaves no "
+                                      f"error estimate, and Lenth's method needs 3 or more factors: add replicates "
+                                      f"or centre points to plan {plan['name']!r}, or do not screen.")
             else:
                 lr = lenth(effects, level=level)
                 flags = lr.active

@@ -235,7 +235,7 @@ def all_cmd(ctx: click.Context, study_file: Path, study_dir: Path | None, execut
 
     stage(plan_cmd)
     stage(run_cmd, plans=(), retry_failed=False, wait=False)
-    if any(p["design"] in study_mod.TWO_LEVEL_DESIGNS for p in st.plans):
+    if any(study_mod.is_two_level(p) for p in st.plans):
         stage(screen_cmd)
         if any(p.get("factors_from") for p in st.plans):
             stage(run_cmd, plans=(), retry_failed=False, wait=False)

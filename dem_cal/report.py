@@ -14,6 +14,7 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
 from dem_cal.batch import run_dir_of  # noqa: E402
+from dem_cal.calibration import target_delta  # noqa: E402
 from dem_cal.correlations import beverloo_fit  # noqa: E402
 from dem_cal.analysis import VALIDATE_PLAN  # noqa: E402
 from dem_cal.results import results_frame  # noqa: E402
@@ -182,11 +183,16 @@ def _curves(fig_set: _Figures, study: Study, frame: pd.DataFrame) -> None:
         if not path.exists():
             continue
         s = pd.read_csv(path)
-        for ax, (name, (x, y)) in zip(axes[0], plots.items()):
+        for ax, (name, (x, y, *group)) in zip(axes[0], plots.items()):
             part = s[s.series == name] if "series" in s.columns else s
             if part.empty or x not in part or y not in part:
                 continue
-            ax.plot(part[x], part[y], lw=1, label=f"{r.point_kind} {r.condition} rep {r.replicate}")
+            label = f"{r.point_kind} {r.condition} rep {r.replicate}"
+            pieces = [g for _, g in part.groupby(group[0])] if group and group[0] in part else [part]
+            color = None
+            for piece in pieces:  # one line per group (e.g. per rock), one colour per run
+                color = ax.plot(piece[x], piece[y], lw=1, color=color, label=label)[0].get_color()
+                label = None
             ax.set_xlabel(x, fontsize=8)
             ax.set_ylabel(y, fontsize=8)
             ax.set_title(name, fontsize=8)
@@ -248,6 +254,54 @@ def _beverloo(fig_set: _Figures, study: Study, frame: pd.DataFrame) -> list[str]
                                             f"exponent 1.5 with the slot length; its C is not the circular C.</p>"]
 
 
+def size_effect_table(study: Study, frame: pd.DataFrame) -> pd.DataFrame:
+    """Per condition: its size, the lab target +- Delta, and the design and verification runs' mean response.
+
+    Strength is 2.8 F / (pi d^2) with d the condition's size (Hiramatsu & Oka 1966), for lab and
+    simulation alike.
+    """
+    spec = study.raw["report"]["size_effect"]
+    defaults = {**study.scene.defaults(study.fidelity), **study.fixed}
+    ok = frame[frame.status == "ok"] if len(frame) else frame
+    rows = []
+    for cond in study.conditions:
+        size = float(cond.values.get(spec["size"], defaults[spec["size"]]))
+        row = {"condition": cond.name, "size m": size}
+        target = next((t for t in study.targets if t.response == spec["response"] and t.condition == cond.name), None)
+        if target is not None:
+            row.update({"lab": float(np.mean(target.values_si)), "Delta": target_delta(target)})
+        for label, sel in (("design runs", ~ok.plan.str.startswith("@")), ("verification", ok.plan == VALIDATE_PLAN)):
+            values = ok[sel & (ok.condition == cond.name)][spec["response"]].astype(float) if len(ok) else []
+            row[f"{label} mean"] = float(np.mean(values)) if len(values) else float("nan")
+            row[f"{label} n"] = len(values)
+        for key in ("lab", "verification mean"):
+            if key in row:
+                row[f"{key.split()[0]} strength Pa"] = 2.8 * row[key] / (np.pi * size ** 2)
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def _size_effect(fig_set: _Figures, study: Study, frame: pd.DataFrame) -> list[str]:
+    table = size_effect_table(study, frame)
+    spec = study.raw["report"]["size_effect"]
+    fig, axes = plt.subplots(1, 2, figsize=(8.4, 3.3))
+    size_mm = table["size m"] * 1e3
+    strength = 2.8 / (np.pi * table["size m"] ** 2)
+    for ax, scale, unit in ((axes[0], 1.0, spec["response"]), (axes[1], strength / 1e6, "strength 2.8F/(pi d^2), MPa")):
+        if "lab" in table:
+            ax.errorbar(size_mm, table["lab"] * scale, yerr=table["Delta"] * scale, fmt="o", color="k",
+                        capsize=3, label="lab +- Delta")
+        ax.scatter(size_mm, table["design runs mean"] * scale, marker=".", color="0.6", label="design runs (mean)")
+        ax.scatter(size_mm, table["verification mean"] * scale, marker="x", color="tab:red", s=40,
+                   label="verification (mean)")
+        ax.set_xlabel("size, mm", fontsize=8)
+        ax.set_ylabel(unit, fontsize=8)
+        ax.tick_params(labelsize=7)
+        ax.legend(fontsize=6)
+    fig_set.add(fig, "size_effect", "Size effect: lab and simulated break force and strength against size")
+    return fig_set.take() + [_table(table)]
+
+
 def report(study: Study) -> Path:
     """Write ``<study_dir>/report/report.html`` from what the store holds; stages not run are said so."""
     folder = study.study_dir / "report"
@@ -279,6 +333,9 @@ def report(study: Study) -> Path:
     if (study.raw.get("report") or {}).get("beverloo") and len(frame):
         sections.append("<h2>Beverloo</h2>")
         sections += _beverloo(figs, study, frame)
+    if (study.raw.get("report") or {}).get("size_effect"):
+        sections.append("<h2>Size effect</h2>")
+        sections += _size_effect(figs, study, frame)
     sections.append("<h2>Surrogates</h2>")
     if fitted:
         quality = pd.DataFrame([{"model": k, "runs": m["runs"], "terms": len(m.get("terms", [])) or None,

@@ -161,6 +161,15 @@ STUDY_SCHEMA: dict[str, Any] = {
                                                                     "the slot length across the depth (m)"},
                     },
                 },
+                "size_effect": {
+                    "type": "object", "additionalProperties": False, "required": ["size", "response"],
+                    "description": "plot a force response and its strength 2.8F/(pi d^2) against the size "
+                                   "conditions, lab targets beside the runs",
+                    "properties": {
+                        "size": {"type": "string", "description": "the parameter holding the particle size (m)"},
+                        "response": {"type": "string", "description": "the force response (N)"},
+                    },
+                },
             },
         },
         "calibration": {
@@ -393,7 +402,7 @@ def load_study(path: str | os.PathLike, study_dir: str | os.PathLike | None = No
     targets = [target for i, t in enumerate(data.get("targets") or [])
                for target in _load_targets(source, path.parent, i, t, responses, conditions)]
     screening = {"plan": None, "level": 0.95, "min_active": 2, **(data.get("screening") or {})}
-    two_level = [p["name"] for p in plans if p["design"] in TWO_LEVEL_DESIGNS]
+    two_level = [p["name"] for p in plans if is_two_level(p)]
     if screening["plan"] is not None and screening["plan"] not in two_level:
         raise StudyError(source, "screening.plan", f"must name a two-level plan. Two-level plans: {two_level}.")
     surrogate = {"kind": "polynomial", "terms": "screening", "selection": "backward", "q2_threshold": 0.5,
@@ -408,6 +417,12 @@ def load_study(path: str | os.PathLike, study_dir: str | os.PathLike | None = No
             if beverloo[key] not in responses:
                 raise StudyError(source, f"report.beverloo.{key}", f"{beverloo[key]!r} is not among the study's "
                                  f"responses {responses}.")
+    size_effect = (data.get("report") or {}).get("size_effect")
+    if size_effect:
+        param(size_effect["size"], "report.size_effect.size")
+        if size_effect["response"] not in responses:
+            raise StudyError(source, "report.size_effect.response", f"{size_effect['response']!r} is not among the "
+                             f"study's responses {responses}.")
     if study_dir is None:
         study_dir = path.parent / data.get("study_dir", f"studies/{data['name']}")
     return Study(path, data["name"], scene, fidelity, fixed, factors, conditions, list(responses), plans,
@@ -416,6 +431,12 @@ def load_study(path: str | os.PathLike, study_dir: str | os.PathLike | None = No
 
 
 TWO_LEVEL_DESIGNS = ("plackett_burman", "fractional_factorial", "full_factorial", "foldover")
+
+
+def is_two_level(plan: dict) -> bool:
+    """Whether a plan is a two-level screening design (a full factorial only with 2 levels)."""
+    levels = plan.get("levels", 2)
+    return plan["design"] in TWO_LEVEL_DESIGNS and all(n == 2 for n in (levels if isinstance(levels, list) else [levels]))
 
 
 def _check_calibration(source: str, cal: dict, responses: list[str], scene: SceneDeclaration) -> dict:

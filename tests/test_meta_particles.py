@@ -123,8 +123,7 @@ def weak_and_strong(tmp_path_factory):
     from dem_cal.trying import try_scene
 
     work = tmp_path_factory.mktemp("single_particle")
-    runs = {"weak": {"bond_tensile_strength_Pa": 1.5e7, "bond_shear_strength_Pa": 3e7},
-            "strong": {"bond_tensile_strength_Pa": 3e7, "bond_shear_strength_Pa": 6e7}}
+    runs = {"weak": {"bond_tensile_strength_Pa": 1.5e7}, "strong": {"bond_tensile_strength_Pa": 3e7}}
     try_scene("single_particle", {"rocks": 1}, "test", 1, work, 600)  # builds the shared packing cell once
     with ThreadPoolExecutor(2) as pool:
         futures = {k: pool.submit(try_scene, "single_particle", v, "test", 1, work, 600) for k, v in runs.items()}
@@ -158,3 +157,84 @@ def test_stronger_bonds_give_higher_break_forces(weak_and_strong):
     weak, strong = (weak_and_strong[k]["responses"] for k in ("weak", "strong"))
     assert strong["median_break_force_N"] > 1.3 * weak["median_break_force_N"]
     assert strong["spheres_per_rock"] == weak["spheres_per_rock"]  # the same rocks
+
+
+def kumar_study(**overrides):
+    import yaml
+
+    data = yaml.safe_load((ROOT / "examples" / "single_particle_kumar.yaml").read_text())
+    data["targets"] = []
+    data.update(overrides)
+    return data
+
+
+def test_the_kumar_example_loads_with_one_target_per_size_class():
+    from dem_cal.study import load_study
+
+    study = load_study(ROOT / "examples" / "single_particle_kumar.yaml")
+    by = {(t.response, t.condition): t for t in study.targets}
+    f = by[("median_break_force_N", "cu_16-19")]
+    assert f.values_si == (4777.9,) and f.tolerance == pytest.approx(2 * 372.0)  # Delta = 2 x SE of the median
+    assert by[("break_force_log_std", "cu_9.5-11.2")].values_si == (0.2903,)
+    assert study.fixed["bond_strength_distribution"] == "weibull"
+
+
+def test_choice_parameters_are_checked_and_cannot_be_factors(tmp_path):
+    from conftest import write_study
+    from dem_cal.errors import StudyError
+    from dem_cal.study import load_study
+
+    bad = kumar_study(fixed={"bond_strength_distribution": "lognormal"})
+    with pytest.raises(StudyError, match=r"fixed.bond_strength_distribution.*one of \['equal', 'weibull', 'normal'\]"):
+        load_study(write_study(tmp_path, bad))
+    factor = kumar_study(factors=[{"name": "bond_strength_distribution", "low": 0, "high": 1, "unit": "-"}])
+    with pytest.raises(StudyError, match="is a choice, not a number"):
+        load_study(write_study(tmp_path, factor))
+    report = kumar_study(report={"size_effect": {"size": "size_m", "response": "peak_force_N"}})
+    with pytest.raises(StudyError, match="report.size_effect.response"):
+        load_study(write_study(tmp_path, report))
+
+
+@requires_yade
+@pytest.mark.yade
+def test_a_single_particle_study_goes_from_plan_to_a_report_with_the_size_effect(tmp_path):
+    from conftest import DEM_CAL, write_study
+
+    lab = tmp_path / "lab.csv"
+    lab.write_text("# source: synthetic numbers for a dem-cal test, not a measurement\n"
+                   "size_class,median_break_force_N,median_break_force_se_N\nsmall,900,100\nlarge,2500,200\n")
+    study = kumar_study(
+        fixed={"rocks": 1, "fraction_radius_m": 0.001, "cell_spheres": 300, "loading_rate_m_s": 0.1,
+               "post_break_strain": 0.0, "bond_strength_distribution": "equal"},
+        conditions=[{"name": "small", "size_m": 0.009}, {"name": "large", "size_m": 0.012}],
+        factors=[{"name": "bond_tensile_strength_Pa", "low": 1.0e7, "high": 3.0e7, "unit": "Pa"}],
+        responses=["median_break_force_N"],
+        plans=[{"name": "ff", "design": "full_factorial", "levels": 3}],
+        surrogate={"kind": "polynomial", "terms": "linear", "selection": None, "q2_threshold": -1e9},  # plumbing, not quality
+        calibration={"verify": ["min_f1"], "replicates": 1},
+        executor={"jobs": 2, "threads_per_job": 1, "timeout_s": 600, "retries": 0},
+        targets=[{"response": "median_break_force_N", "file": str(lab), "per_condition": "size_class",
+                  "column": "median_break_force_N", "scatter_column": "median_break_force_se_N", "unit": "N"}])
+    path = write_study(tmp_path, study)
+    out = subprocess.run([*DEM_CAL, "all", str(path)], capture_output=True, text=True, timeout=1200)
+    assert out.returncode == 0, out.stdout[-2000:] + out.stderr[-3000:]
+    html = (tmp_path / "studies" / study["name"] / "report" / "report.html").read_text()
+    assert "<h2>Size effect</h2>" in html and "Size effect: lab and simulated break force" in html
+
+    from dem_cal import load_study
+    from dem_cal.report import size_effect_table
+    from dem_cal.results import results_frame
+
+    loaded = load_study(path)
+    table = size_effect_table(loaded, results_frame(loaded)).set_index("condition")
+    assert table.loc["large", "lab"] == 2500 and table.loc["large", "Delta"] == 400
+    assert table.loc["small", "design runs n"] == 3 and table.loc["small", "verification n"] == 1
+    # the same bonds break a larger rock at a larger force
+    assert table.loc["large", "design runs mean"] > table.loc["small", "design runs mean"]
+
+
+def test_the_kumar_summary_is_what_its_script_derives(tmp_path):
+    out = tmp_path / "summary.csv"
+    subprocess.run([sys.executable, str(ROOT / "lab_data" / "summarise_kumar2014.py"), str(out)], check=True,
+                   capture_output=True)
+    assert out.read_text() == (ROOT / "lab_data" / "kumar2014_single_particle_summary.csv").read_text()

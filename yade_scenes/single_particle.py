@@ -13,12 +13,14 @@ Spec sheet (``single_particle.json`` is the machine-readable copy):
   (meta_particles.sieve_size) is ``size_m``, with mass ``density_kg_m3`` times
   its volume, shared by the fraction spheres.
 * Bonds: JCFpm, inside the rock only; strengths ``bond_tensile_strength_Pa``
-  and ``bond_shear_strength_Pa`` (stresses on pi min(R1,R2)^2), scaled per bond
+  and ``bond_shear_ratio`` times it (stresses on pi min(R1,R2)^2), scaled per bond
   by a factor of mean 1 and coefficient of variation ``bond_strength_cv`` from
   the ``bond_strength_distribution`` (equal, weibull, normal).
 * Loading: the bottom platen is fixed, the top one comes down at
-  ``loading_rate_m_s`` after a ramp of ``ramp_steps``; no gravity (a rock's
-  weight is < 1e-4 of its break force).
+  ``approach_rate_m_s`` until the force first reaches ``seating_force_N``
+  (the rock tilts onto both platens at almost no force), then at
+  ``loading_rate_m_s``; speeds ramp up over ``ramp_steps``.  No gravity (a
+  rock's weight is < 1e-4 of its break force).
 * First breakage: the first significant load drop, i.e. the force falls below
   (1 - ``break_drop_fraction``) of its running maximum while bonds have broken
   (a drop with no broken bond is the rock re-seating, not breaking).  The
@@ -138,7 +140,7 @@ def build_rock(ctx, cell, k, rng):
     ]
     bonder = meta_particles.Bonder(ip2, ig2, aabb, p["young_modulus_Pa"], p["stiffness_ratio"],
                                    p["friction_angle_rad"], p["density_kg_m3"], p["bond_tensile_strength_Pa"],
-                                   p["bond_shear_strength_Pa"], p["interaction_range"])
+                                   p["bond_shear_ratio"] * p["bond_tensile_strength_Pa"], p["interaction_range"])
     platen = O.materials.append(JCFpmMat(type=0, young=p["young_modulus_Pa"], poisson=p["stiffness_ratio"],
                                          frictionAngle=p["platen_friction_angle_rad"], density=7800.0))
     bottom = O.bodies.append(utils.wall(0.0, axis=2, sense=1, material=platen))
@@ -164,8 +166,11 @@ def compress(p, rock):
     disp, force = [0.0], [0.0]
     running_max, first, stop, chunk = 0.0, None, None, 0
     step0 = O.iter
+    seated = False
     while stop is None:
-        O.bodies[top].state.vel = (0, 0, -v_max * min(1.0, (O.iter - step0) / float(p["ramp_steps"])))
+        seated = seated or force[-1] >= p["seating_force_N"]
+        speed = v_max if seated else max(v_max, p["approach_rate_m_s"])
+        O.bodies[top].state.vel = (0, 0, -speed * min(1.0, (O.iter - step0) / float(p["ramp_steps"])))
         scene_kit.advance(CHUNK_STEPS)
         chunk += 1
         d = height - O.bodies[top].state.pos[2]
