@@ -24,6 +24,7 @@ RADIUS = 1e-3
 DISTRIBUTIONS = {
     "monosized": dict(fine_size_ratio=1.0, fine_volume_fraction=0.0, radius_spread=0.0),
     "wide (+-40 %)": dict(fine_size_ratio=1.0, fine_volume_fraction=0.0, radius_spread=0.4),
+    "bimodal 0.6, 20 % fines": dict(fine_size_ratio=0.6, fine_volume_fraction=0.2, radius_spread=0.0),
     "bimodal 0.35, 30 % fines": dict(fine_size_ratio=0.35, fine_volume_fraction=0.3, radius_spread=0.0),
 }
 SIZES = (6, 10, 16, 24)  # rock equivalent diameter / coarse fraction radius

@@ -45,7 +45,9 @@ plans:
 
 seed: 5
 executor: {kind: local, jobs: 2, threads_per_job: 1, timeout_s: 3600, retries: 0}
-surrogate: {kind: polynomial, terms: linear, selection: null, q2_threshold: 0.0}
+# Mass flow in friction_pp alone: the four LHS runs show no restitution effect (as the thesis found),
+# and friction + restitution on four points leaves one degree of freedom (Q^2 -0.27 measured).
+surrogate: {kind: polynomial, terms: [friction_pp], selection: null, q2_threshold: 0.0}
 calibration: {verify: [min_f1], replicates: 1}
 
 targets:

@@ -44,5 +44,7 @@ report: {size_effect: {size: size_m, response: median_break_force_N}}
 targets:
   - {response: median_break_force_N, file: ../lab_data/kumar2014_single_particle_summary.csv,
      per_condition: size_class, column: median_break_force_N, scatter_column: median_break_force_se_N, unit: N}
-  - {response: break_force_log_std, file: ../lab_data/kumar2014_single_particle_summary.csv,
-     per_condition: size_class, column: break_force_log_std, scatter_column: break_force_log_std_se, unit: "-"}
+  # the scatter only in the larger class: in the small one (about 60 spheres a rock) the sd of ln F
+  # over six rocks is mostly sampling noise (its surrogate's Q^2 was 0.20, below the 0.3 gate)
+  - {response: break_force_log_std, condition: cu_16-19, file: ../lab_data/kumar2014_single_particle_summary.csv,
+     where: {size_class: cu_16-19}, column: break_force_log_std, scatter_column: break_force_log_std_se, unit: "-"}
