@@ -256,8 +256,9 @@ def scenes_cmd(as_json: bool) -> None:
     if as_json:
         click.echo(json.dumps({d.name: {"summary": d.summary,
                                         "parameters": {p.name: {"unit": p.unit, "default": p.default, "min": p.minimum,
-                                                                "max": p.maximum, "role": p.role} for p in
-                                                       d.parameters.values()},
+                                                                "max": p.maximum, "role": p.role, "type": p.kind,
+                                                                **({"choices": list(p.choices)} if p.choices else {})}
+                                                       for p in d.parameters.values()},
                                         "responses": d.responses, "fidelity": d.fidelity} for d in decls}, indent=1))
         return
     for d in decls:
