@@ -8,6 +8,8 @@ cross-check (a weighted sum cannot reach the non-convex parts of a front).
 """
 from __future__ import annotations
 
+import math
+
 from dataclasses import dataclass
 from typing import Callable
 
@@ -48,7 +50,9 @@ def simplex_weights(m: int, n: int, seed: int = 0) -> np.ndarray:
     if m == 2:
         w = np.linspace(0.0, 1.0, n)
         return np.column_stack([w, 1 - w])
-    u = qmc.Sobol(m, rng=np.random.default_rng(seed)).random(n)
+    # the first n points of the sequence (what .random(n) gives), drawn as a power of two to keep
+    # scipy from warning about balance on every calibration
+    u = qmc.Sobol(m, rng=np.random.default_rng(seed)).random_base2(max(0, math.ceil(math.log2(n))))[:n]
     e = -np.log(np.clip(u, 1e-12, 1.0))  # exponential spacings -> uniform on the simplex
     return e / e.sum(axis=1, keepdims=True)
 
