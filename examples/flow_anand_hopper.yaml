@@ -3,7 +3,7 @@
 # 5.6 mm depth (periodic in the reference; here frictionless side walls).  Calibrates the
 # particle friction and restitution against the reference curve's mass flow, 81.5 g/s
 # (lab_data/hopper_anand2008_summary.csv, computed from the curve with dem-cal's estimator).
-#   dem-cal all examples/flow_anand_hopper.yaml      (about 10 min per run on one core)
+#   dem-cal all examples/flow_anand_hopper.yaml      (5 runs; 22-33 min each on a loaded 2-core machine)
 name: flow_anand_hopper
 description: Anand et al. (2008) rectangular hopper - calibrate friction and restitution on the mass flow.
 scene: flow_device
