@@ -22,9 +22,11 @@ Spec sheet (``single_particle.json`` is the machine-readable copy):
   ``loading_rate_m_s``; speeds ramp up over ``ramp_steps``.  No gravity (a
   rock's weight is < 1e-4 of its break force).
 * First breakage: the first significant load drop, i.e. the force falls below
-  (1 - ``break_drop_fraction``) of its running maximum while bonds have broken
-  (a drop with no broken bond is the rock re-seating, not breaking).  The
-  break force is that running maximum.
+  (1 - ``break_drop_fraction``) of its running maximum once at least
+  ``break_min_bond_fraction`` of the rock's bonds have broken (a drop with
+  fewer is the rock re-seating, or a single asperity at a platen crushing,
+  which broke 5 of 878 bonds at 62 N in a rock that then carried 2.5 kN).
+  The break force is that running maximum.
 * End of a rock: ``post_break_strain`` x height more displacement after the
   first breakage, or the force below ``residual_force_fraction`` of the peak,
   or the displacement limit ``max_strain`` x height (the rock did not break).
@@ -159,6 +161,7 @@ def build_rock(ctx, cell, k, rng):
 def compress(p, rock):
     """Load one rock; returns its force-displacement record and break measures."""
     top, bottom, law, height = rock["top"], rock["bottom"], rock["law"], rock["height"]
+    min_broken = max(1, int(math.ceil(p["break_min_bond_fraction"] * rock["bonds"])))
     limit = p["max_strain"] * height
     v_max = p["loading_rate_m_s"]
     margin = 5.0 * height
@@ -183,7 +186,7 @@ def compress(p, rock):
             scene_kit.check_health(box_lo, box_hi, 1e3 * v_max + 10.0)
         broken = law.nbTensCracks + law.nbShearCracks
         running_max = max(running_max, f)
-        if first is None and broken > 0 and f < (1.0 - p["break_drop_fraction"]) * running_max:
+        if first is None and broken >= min_broken and f < (1.0 - p["break_drop_fraction"]) * running_max:
             first = int(np.argmax(force))
         peak = max(force)
         if first is not None and (d >= disp[first] + p["post_break_strain"] * height
