@@ -56,7 +56,7 @@ def test_sieve_size_of_simple_shapes(shape, expected):
 
 def test_principal_dimensions_do_not_depend_on_orientation():
     centres, radii = grid_of_spheres(3, 4, 6)
-    rot = mp.random_rotation(np.random.default_rng(3))
+    rot = mp.clump_templates.random_rotation(np.random.default_rng(3))
     assert mp.principal_dimensions(centres @ rot.T, radii) == pytest.approx(mp.principal_dimensions(centres, radii))
 
 

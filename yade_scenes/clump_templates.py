@@ -239,6 +239,16 @@ def template_for(stl_path, n_spheres, cache_dir=None, seed=0):
     return template
 
 
+def random_rotation(rng):
+    """A uniformly random rotation matrix (from a normalised Gaussian quaternion)."""
+    q = rng.normal(size=4)
+    q /= np.linalg.norm(q)
+    w, x, y, z = q
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
 def random_rock(seed, subdivisions=3, roughness=0.18, aspect=(1.0, 0.8, 0.6)):
     """A closed, star-shaped irregular rock surface: a subdivided icosahedron with smooth random relief.
 

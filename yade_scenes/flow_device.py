@@ -132,15 +132,6 @@ def build_walls(g, wall_mat, side_mat, z_high):
     return door_ids
 
 
-def random_rotation(rng):
-    q = rng.normal(size=4)
-    q /= np.linalg.norm(q)
-    w, x, y, z = q
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
-
-
 def fill_positions(g, n, spacing, rng):
     """Centres on a loose grid filling the hopper from the outlet up (no overlaps by construction)."""
     out = []
@@ -187,7 +178,7 @@ def add_rocks(template, sizes, centres, rng, mat):
     unit_inertia = np.asarray(template["inertia_unit"])
     ids, members, rotations = [], [], []
     for c, di in zip(centres, sizes):
-        rot = random_rotation(rng)
+        rot = clump_templates.random_rotation(rng)
         rotations.append(rot)
         spheres = [utils.sphere(tuple(c + rot @ (q * di)), r * di, material=mat) for q, r in zip(rel_pos, rel_r)]
         if len(spheres) == 1:

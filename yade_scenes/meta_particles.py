@@ -38,16 +38,6 @@ import clump_templates
 DISTRIBUTIONS = ("equal", "weibull", "normal")
 
 
-def random_rotation(rng):
-    """A uniformly random rotation matrix (from a normalised Gaussian quaternion)."""
-    q = rng.normal(size=4)
-    q /= np.linalg.norm(q)
-    w, x, y, z = q
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
-
-
 def fraction_radii(n, radius_m, fine_size_ratio, fine_volume_fraction, radius_spread, rng):
     """Radii of ``n`` fraction spheres drawn from the distribution.
 

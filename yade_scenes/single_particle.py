@@ -106,7 +106,7 @@ def rock_surface(p, seed, rng):
     else:
         tri = clump_templates.read_stl(p["shape_stl"])
     tri = tri - tri.reshape(-1, 3).mean(axis=0)
-    tri = tri @ meta_particles.random_rotation(rng).T
+    tri = tri @ clump_templates.random_rotation(rng).T
     verts = tri.reshape(-1, 3)
     tri = tri @ resting_rotation(verts, verts.mean(axis=0)).T
     verts = tri.reshape(-1, 3)
