@@ -254,6 +254,11 @@ def _beverloo(fig_set: _Figures, study: Study, frame: pd.DataFrame) -> list[str]
                                             f"exponent 1.5 with the slot length; its C is not the circular C.</p>"]
 
 
+def point_load_strength(force_n, size_m):
+    """Hiramatsu & Oka (1966) strength 2.8 F / (pi d^2) of a particle of size d crushed by force F."""
+    return 2.8 * np.asarray(force_n, float) / (np.pi * np.asarray(size_m, float) ** 2)
+
+
 def size_effect_table(study: Study, frame: pd.DataFrame) -> pd.DataFrame:
     """Per condition: its size, the lab target +- Delta, and the design and verification runs' mean response.
 
@@ -276,7 +281,7 @@ def size_effect_table(study: Study, frame: pd.DataFrame) -> pd.DataFrame:
             row[f"{label} n"] = len(values)
         for key in ("lab", "verification mean"):
             if key in row:
-                row[f"{key.split()[0]} strength Pa"] = 2.8 * row[key] / (np.pi * size ** 2)
+                row[f"{key.split()[0]} strength Pa"] = float(point_load_strength(row[key], size))
         rows.append(row)
     return pd.DataFrame(rows)
 
@@ -286,8 +291,9 @@ def _size_effect(fig_set: _Figures, study: Study, frame: pd.DataFrame) -> list[s
     spec = study.raw["report"]["size_effect"]
     fig, axes = plt.subplots(1, 2, figsize=(8.4, 3.3))
     size_mm = table["size m"] * 1e3
-    strength = 2.8 / (np.pi * table["size m"] ** 2)
-    for ax, scale, unit in ((axes[0], 1.0, spec["response"]), (axes[1], strength / 1e6, "strength 2.8F/(pi d^2), MPa")):
+    per_newton_mpa = point_load_strength(1.0, table["size m"]) / 1e6
+    for ax, scale, unit in ((axes[0], 1.0, spec["response"]),
+                            (axes[1], per_newton_mpa, "strength 2.8F/(pi d^2), MPa")):
         if "lab" in table:
             ax.errorbar(size_mm, table["lab"] * scale, yerr=table["Delta"] * scale, fmt="o", color="k",
                         capsize=3, label="lab +- Delta")

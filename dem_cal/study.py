@@ -408,27 +408,25 @@ def load_study(path: str | os.PathLike, study_dir: str | os.PathLike | None = No
     surrogate = {"kind": "polynomial", "terms": "screening", "selection": "backward", "q2_threshold": 0.5,
                  "folds": 5, **(data.get("surrogate") or {})}
     calibration = _check_calibration(source, data.get("calibration") or {}, responses, scene)
-    beverloo = (data.get("report") or {}).get("beverloo")
-    if beverloo:
-        for key in ("outlet", "particle_size", "depth"):
-            if key in beverloo:
-                param(beverloo[key], f"report.beverloo.{key}")
-        for key in ("response", "bulk_density"):
-            if beverloo[key] not in responses:
-                raise StudyError(source, f"report.beverloo.{key}", f"{beverloo[key]!r} is not among the study's "
+    for section, spec in (data.get("report") or {}).items():  # names in a report section must exist
+        param_keys, response_keys = REPORT_KEYS[section]
+        for key in param_keys:
+            if key in spec:
+                param(spec[key], f"report.{section}.{key}")
+        for key in response_keys:
+            if spec[key] not in responses:
+                raise StudyError(source, f"report.{section}.{key}", f"{spec[key]!r} is not among the study's "
                                  f"responses {responses}.")
-    size_effect = (data.get("report") or {}).get("size_effect")
-    if size_effect:
-        param(size_effect["size"], "report.size_effect.size")
-        if size_effect["response"] not in responses:
-            raise StudyError(source, "report.size_effect.response", f"{size_effect['response']!r} is not among the "
-                             f"study's responses {responses}.")
     if study_dir is None:
         study_dir = path.parent / data.get("study_dir", f"studies/{data['name']}")
     return Study(path, data["name"], scene, fidelity, fixed, factors, conditions, list(responses), plans,
                  int(data.get("replicates", 1)), int(data.get("seed", 0)), executor, targets,
                  Path(study_dir).resolve(), screening, surrogate, calibration, data)
 
+
+# report section -> (keys naming scene parameters, keys naming responses)
+REPORT_KEYS = {"beverloo": (("outlet", "particle_size", "depth"), ("response", "bulk_density")),
+               "size_effect": (("size",), ("response",))}
 
 TWO_LEVEL_DESIGNS = ("plackett_burman", "fractional_factorial", "full_factorial", "foldover")
 

@@ -146,6 +146,10 @@ def test_a_compression_run_breaks_the_rocks_and_reports_finite_forces(weak_and_s
     series = pd.read_csv(f"{out['run_dir']}/series.csv")
     rocks = series[series.series == "rocks"]
     assert len(rocks) == 3 and (rocks.fragments >= 1).all()
+    pieces = series[series.series == "fragments"]
+    # every fragment is listed: per rock their masses add up to the rock's mass
+    assert pieces.groupby("rock").mass_kg.sum().to_numpy() == pytest.approx(rocks.mass_kg.to_numpy(), rel=1e-9)
+    assert (pieces.sieve_m > 0).all() and (pieces.diameter_m > 0).all()
     psd = series[series.series == "fragment_psd"]
     assert psd.passing_fraction.is_monotonic_increasing and psd.passing_fraction.iloc[-1] == pytest.approx(1.0)
     curve = series[(series.series == "force_displacement") & (series.rock == 0)]

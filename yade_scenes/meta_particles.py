@@ -263,15 +263,15 @@ class Bonder:
         inert = O.materials[self.inert]
         for i in owner:
             O.bodies[i].material = inert
-        bonds = []
-        for inter in O.interactions:
-            if not (inter.isReal and inter.phys.isCohesive):
-                continue
-            a, b = inter.id1, inter.id2
-            if a in owner or b in owner:
-                if owner.get(a, -1) != owner.get(b, -2):
-                    raise RuntimeError("bond %d-%d joins two meta-particles" % (a, b))
-                bonds.append((min(a, b), max(a, b), inter))
+        found = {}
+        for i in owner:  # only the new bodies' interactions: the scene may hold many more
+            for inter in O.interactions.withBody(i):
+                if inter.isReal and inter.phys.isCohesive:
+                    a, b = inter.id1, inter.id2
+                    if owner.get(a, -1) != owner.get(b, -2):
+                        raise RuntimeError("bond %d-%d joins two meta-particles" % (a, b))
+                    found[(min(a, b), max(a, b))] = inter
+        bonds = [(a, b, inter) for (a, b), inter in found.items()]
         bonds.sort(key=lambda t: t[:2])
         factors = strength_factors(len(bonds), distribution, cv, rng or np.random.default_rng(0))
         for (_, _, inter), f in zip(bonds, factors):

@@ -37,7 +37,8 @@ deviation of the break force, strength 2.8 F/(pi d^2) with d = ``size_m``
 energy to first breakage, fragments (components of the intact-bond graph
 holding at least ``fragment_min_spheres`` spheres), largest fragment, product
 size by sieve, broken-bond fraction.  Series: force against displacement per
-rock, one row per rock, and the pooled fragment size distribution.
+rock, one row per rock, every fragment (rock, spheres, mass, equivalent
+diameter, sieve size) and the pooled fragment size distribution.
 """
 import math
 import os
@@ -188,14 +189,13 @@ def compress(p, rock):
         running_max = max(running_max, f)
         if first is None and broken >= min_broken and f < (1.0 - p["break_drop_fraction"]) * running_max:
             first = int(np.argmax(force))
-        peak = max(force)
         if first is not None and (d >= disp[first] + p["post_break_strain"] * height
-                                  or f < p["residual_force_fraction"] * peak):
+                                  or f < p["residual_force_fraction"] * running_max):
             stop = "broken"
         elif d >= limit:
             stop = "displacement_limit"
     disp, force = np.asarray(disp), np.asarray(force)
-    out = {"disp": disp, "force": force, "broken": first is not None, "peak": float(force.max()),
+    out = {"disp": disp, "force": force, "broken": first is not None, "peak": running_max,
            "tension_breaks": int(law.nbTensCracks), "shear_breaks": int(law.nbShearCracks)}
     if first is not None:
         out.update(break_force=float(force[first]), break_disp=float(disp[first]),
@@ -230,7 +230,7 @@ def simulate(ctx):
         t_step += time.perf_counter() - t0
         pieces, intact = rock_fragments(p, rock)
         big = [f for f in pieces if f["spheres"] >= p["fragment_min_spheres"]]
-        pooled += pieces
+        pooled += [{**f, "rock": k} for f in pieces]
         curves += [(k, d, f) for d, f in zip(rec["disp"], rec["force"])]
         table.append({
             "rock": k, "broken": float(rec["broken"]), "break_force_N": rec.get("break_force", float("nan")),
@@ -245,6 +245,8 @@ def simulate(ctx):
     columns = list(table[0])
     ctx.add_series("force_displacement", ["rock", "platen_displacement_m", "force_N"], curves)
     ctx.add_series("rocks", columns, [[row[c] for c in columns] for row in table])
+    fragment_columns = ["rock", "spheres", "mass_kg", "diameter_m", "sieve_m"]
+    ctx.add_series("fragments", fragment_columns, [[f[c] for c in fragment_columns] for f in pooled])
     psd = meta_particles.passing(pooled, sieves)
     ctx.add_series("fragment_psd", ["sieve_m", "passing_fraction"], list(zip(sieves, psd)))
 
