@@ -291,3 +291,42 @@ def icosphere(subdivisions):
                  ((a, mid(a, b), mid(c, a)), (b, mid(b, c), mid(a, b)), (c, mid(c, a), mid(b, c)),
                   (mid(a, b), mid(b, c), mid(c, a)))]
     return np.asarray(verts), np.asarray(faces)
+
+
+def add_clumps(template, sizes, centres, rng, mat, velocity=(0.0, 0.0, 0.0)):
+    """Append rocks as clumps of ``template`` (plain spheres for one-sphere templates); (body ids, member ids).
+
+    Sizes are equivalent-volume diameters (m), orientations uniformly random.
+    Clump mass and inertia come from the template's accurate quadrature
+    (mass_properties), rotated into each clump's principal frame; YADE's
+    discretization=10 estimate was 4.6 % heavy in mass and 10 % in axial
+    inertia for two spheres overlapping by half a radius.  The scene must
+    have imported YADE (scene_kit) first.
+    """
+    from yade import utils
+    from yade.minieigenHP import Vector3
+    import scene_kit
+
+    O = scene_kit.O
+    rel_pos = np.asarray(template["positions"])
+    rel_r = np.asarray(template["radii"])
+    unit_inertia = np.asarray(template["inertia_unit"])
+    ids, members = [], []
+    for c, di in zip(centres, sizes):
+        rot = random_rotation(rng)
+        spheres = [utils.sphere(tuple(c + rot @ (q * di)), r * di, material=mat) for q, r in zip(rel_pos, rel_r)]
+        if len(spheres) == 1:
+            ids.append(O.bodies.append(spheres[0]))
+            members.append([ids[-1]])
+        else:
+            clump, member_ids = O.bodies.appendClumped(spheres, discretization=10)
+            ids.append(clump)
+            members.append(list(member_ids))
+            state = O.bodies[clump].state
+            m = state.ori.toRotationMatrix()
+            frame = np.array([[m[a, b] for b in range(3)] for a in range(3)])
+            local = frame.T @ (rot @ unit_inertia @ rot.T) @ frame * mat.density * di ** 5
+            state.mass = mat.density * template["volume_unit"] * di ** 3
+            state.inertia = Vector3(*np.diag(local))
+        O.bodies[ids[-1]].state.vel = tuple(velocity)
+    return ids, members

@@ -162,45 +162,6 @@ def rock_layout(ctx, g, template):
     return d, fill_positions(g, n, spacing, rng), spacing, rng
 
 
-def add_rocks(template, sizes, centres, rng, mat):
-    """Append the rocks as clumps (plain spheres for one-sphere templates); (body ids, member ids per rock).
-
-    Clump mass and inertia come from the template's accurate quadrature
-    (clump_templates.mass_properties), rotated into each clump's principal
-    frame; YADE's discretization=10 estimate was 4.6 % heavy in mass and 10 %
-    in axial inertia for two spheres overlapping by half a radius.
-    """
-    from yade import utils
-    from yade.minieigenHP import Vector3
-
-    rel_pos = np.asarray(template["positions"])
-    rel_r = np.asarray(template["radii"])
-    unit_inertia = np.asarray(template["inertia_unit"])
-    ids, members, rotations = [], [], []
-    for c, di in zip(centres, sizes):
-        rot = clump_templates.random_rotation(rng)
-        rotations.append(rot)
-        spheres = [utils.sphere(tuple(c + rot @ (q * di)), r * di, material=mat) for q, r in zip(rel_pos, rel_r)]
-        if len(spheres) == 1:
-            ids.append(O.bodies.append(spheres[0]))
-            members.append([ids[-1]])
-        else:
-            clump, member_ids = O.bodies.appendClumped(spheres)
-            ids.append(clump)
-            members.append(list(member_ids))
-    if len(rel_r) > 1:
-        O.bodies.updateClumpProperties(discretization=10)
-        rho = mat.density
-        for i, di, rot in zip(ids, sizes, rotations):
-            state = O.bodies[i].state
-            m = state.ori.toRotationMatrix()
-            frame = np.array([[m[a, b] for b in range(3)] for a in range(3)])
-            local = frame.T @ (rot @ unit_inertia @ rot.T) @ frame * rho * di ** 5
-            state.mass = rho * template["volume_unit"] * di ** 3
-            state.inertia = Vector3(*np.diag(local))
-    return ids, members
-
-
 def pick_markers(g, centres):
     """Six rocks nearest six fixed start points: two columns (centre and quarter width) at three heights."""
     top = centres[:, 2].max()
@@ -255,7 +216,7 @@ def simulate(ctx):
         sizes, centres0, spacing, rng = rock_layout(ctx, g, template)
         z_high = max(g.z_top, centres0[:, 2].max() + spacing)
         door_ids = build_walls(g, O.materials[wall], O.materials[side], z_high)
-        rock_ids, member_ids = add_rocks(template, sizes, centres0, rng, O.materials[rock])
+        rock_ids, member_ids = clump_templates.add_clumps(template, sizes, centres0, rng, O.materials[rock])
     rocks = [O.bodies[i] for i in rock_ids]
     masses = np.array([b.state.mass for b in rocks])
     total_mass = float(masses.sum())

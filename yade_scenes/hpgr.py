@@ -1,0 +1,560 @@
+"""High pressure grinding roll: a fixed and a floating roll on a spring-dashpot, choke-fed.
+
+Run: ``python3 hpgr.py RUN_DIR`` (or ``yade -n -x hpgr.py RUN_DIR``) with
+``RUN_DIR/params.json``.  Axes: x across the gap (fixed roll at x < 0,
+floating roll at x > 0), y along the roll axis (0 to the modelled width),
+z up; the roll centres lie at z = 0 (the neutral line); gravity -z.
+
+- **Rolls**: clumps of facets (a polygon of ``roll_facets`` sides scaled so
+  that its mean radius is D/2), both kinematic with their angular velocity
+  set so the surfaces move down at the nip at ``roll_speed_m_s``.  The
+  floating roll moves in x only, by the law of ``hpgr_machine.FloatingRoll``
+  (m x'' = -c x' - k (x - x0) - F0 + f, stop bars at the start gap),
+  integrated every step by a PyRunner before NewtonIntegrator from the summed
+  particle forces on its facets (YADE_NOTES, floating roll recipe).
+- **Width**: ``edges`` = ``slice``: a slice of ``slice_width_m`` from the
+  centre of the roll between low-friction walls; the machine values m, c, k,
+  F0 are scaled by slice width / roll width, so the natural frequency, the
+  damping ratio and the pressures are those of the machine, and forces,
+  torques, power and throughput are reported for the whole machine.  The
+  other choices model the whole width: ``cheek_plates`` (plates at the roll
+  ends over the nip, down to the neutral line), ``open`` (nothing: material
+  bypasses at the edges), ``dam_rings`` (rings of ``dam_ring_height_m`` on
+  the fixed roll's ends).
+- **Feed**: choke-fed from a chute: the wedge and the chute are filled at
+  the start; whenever the bed surface falls below ``feed_height_m`` above the
+  neutral line a layer of rocks is added above it.  Rocks are multisphere
+  clumps of ``shape_stl`` (clump_templates), sizes uniform in
+  ``size_m`` (1 +- ``size_spread``); with ``breakable_fraction`` > 0 that share of
+  the fed rocks become bonded meta-particles (meta_particles, JCFpm law
+  inside them, Hertz-Mindlin elsewhere).  Rocks are counted through the gap
+  when their centre falls below the neutral line by a rock size (bypass:
+  outside the roll ends) and erased further down.
+- **Responses** (steady window: from ``steady_start_s`` to the end): working
+  gap, throughput and the specific throughput constant, flake density
+  (solid fraction sampled in the gap between the roll surfaces within half
+  a rock size of the neutral line), pressing force and specific pressing
+  force, roll torques and power, specific energy, pressure maps of both
+  rolls (angle x width), the plug-flow throughput from the measured flake
+  density and gap and its difference from the measured throughput.
+"""
+import math
+import os
+import sys
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(sys.argv[0])))
+import clump_templates  # noqa: E402
+import hpgr_machine  # noqa: E402
+import meta_particles  # noqa: E402
+import scene_kit  # noqa: E402
+from scene_kit import O, SceneFailure  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+SHAPES_DIR = os.path.join(os.path.dirname(os.path.abspath(sys.argv[0])), "shapes")
+EDGES = ("slice", "cheek_plates", "open", "dam_rings")
+
+
+class Machine:
+    """Dimensions derived once from the parameters (m); the floating roll's law scaled to the modelled width."""
+
+    def __init__(self, p):
+        self.R = p["roll_diameter_m"] / 2
+        self.b = p["roll_width_m"]
+        self.u = p["roll_speed_m_s"]
+        self.s0 = p["start_gap_m"]
+        self.edges = p["edges"]
+        self.w = p["slice_width_m"] if self.edges == "slice" else self.b
+        if self.w > self.b:
+            raise SceneFailure("bad_params", "slice_width_m %.4g is wider than the roll (%.4g m)" % (self.w, self.b))
+        self.scale = self.w / self.b
+        self.law = hpgr_machine.FloatingRoll(p["floating_roll_mass_kg"] * self.scale, p["damping_N_s_m"] * self.scale,
+                                             p["spring_stiffness_N_m"] * self.scale, p["preload_force_N"] * self.scale,
+                                             p["spring_rest_offset_m"], stop_bars=True)
+        self.omega = self.u / self.R
+        self.x_fixed = -(self.R + self.s0 / 2)
+        self.x_float0 = self.R + self.s0 / 2
+
+    def half_width(self, z, gap):
+        return hpgr_machine.wedge_half_width(z, self.R, gap)
+
+
+def roll_clump(m, centre_x, y0, y1, mat, segments):
+    """A roll as one kinematic clump of facets; (clump id, member ids)."""
+    from yade import utils
+
+    facets = []
+    for a, b, c, d in hpgr_machine.roll_facet_vertices(m.R, y0, y1, segments):
+        for tri in ((a, b, c), (a, c, d)):
+            f = utils.facet([tuple(np.add(v, (centre_x, 0, 0))) for v in tri], material=mat, wire=True)
+            f.state.mass, f.state.inertia = 1.0, (1.0, 1.0, 1.0)  # a clump needs mass; the roll is kinematic
+            facets.append(f)
+    clump, members = O.bodies.appendClumped(facets)
+    O.bodies[clump].state.blockedDOFs = "xyzXYZ"
+    return clump, list(members)
+
+
+def quad(a, b, c, d, mat):
+    from yade import utils
+
+    return [utils.facet([a, b, c], material=mat, wire=True), utils.facet([a, c, d], material=mat, wire=True)]
+
+
+def build_machine(m, p, roll_mat, side_mat, z_top, d_max):
+    """Rolls, chute, and the edge parts; returns (fixed roll, floating roll) as (clump id, member ids)."""
+    from yade import utils
+
+    segments = int(p["roll_facets"])
+    fixed = roll_clump(m, m.x_fixed, 0.0, m.w, roll_mat, segments)
+    floating = roll_clump(m, m.x_float0, 0.0, m.w, roll_mat, segments)
+    O.bodies[fixed[0]].state.angVel = (0.0, m.omega, 0.0)
+    O.bodies[floating[0]].state.angVel = (0.0, -m.omega, 0.0)
+    zf = p["feed_height_m"]
+    # chute walls at the wedge's half-width at the feed height (start gap), reaching down until the floating
+    # roll, opened by up to a gap of start gap + 4 rock sizes, still meets them: no slot beside the wall
+    xw = float(m.half_width(zf, m.s0))
+    z_low = math.sqrt(max(m.R ** 2 - (m.R + m.s0 / 2 + 4 * d_max - xw) ** 2, 0.0))
+    z_low = min(z_low, zf)
+    y0, y1 = 0.0, m.w
+    chute = []
+    for x in (-xw, xw):
+        chute += quad((x, y0, z_low), (x, y1, z_low), (x, y1, z_top), (x, y0, z_top), roll_mat)
+    if m.edges == "slice":
+        O.bodies.append(utils.wall(0.0, axis=1, material=side_mat))
+        O.bodies.append(utils.wall(m.w, axis=1, material=side_mat))
+    else:  # chute end walls above the rolls; below them the edge option
+        for y in (y0, y1):
+            chute += quad((-xw, y, zf), (xw, y, zf), (xw, y, z_top), (-xw, y, z_top), side_mat)
+        if m.edges == "cheek_plates":
+            for y in (y0, y1):
+                chute += quad((-xw, y, 0.0), (xw, y, 0.0), (xw, y, zf), (-xw, y, zf), side_mat)
+    O.bodies.append(chute)
+    if m.edges == "dam_rings":
+        rings = []
+        h = p["dam_ring_height_m"]
+        n = int(p["roll_facets"])
+        for y in (y0, y1):
+            for k in range(n):
+                a0, a1 = 2 * math.pi * k / n, 2 * math.pi * (k + 1) / n
+                pts = [(m.x_fixed + r * math.cos(a), y, r * math.sin(a)) for r, a in
+                       ((m.R, a0), (m.R + h, a0), (m.R + h, a1), (m.R, a1))]
+                rings += quad(*pts, roll_mat)
+        for f in rings:
+            f.state.mass, f.state.inertia = 1.0, (1.0, 1.0, 1.0)
+        # the rings turn with the fixed roll: one more kinematic clump with the same spin
+        ring_clump, _ = O.bodies.appendClumped(rings)
+        O.bodies[ring_clump].state.blockedDOFs = "xyzXYZ"
+        O.bodies[ring_clump].state.angVel = (0.0, m.omega, 0.0)  # about its centroid, on the roll's axis
+    return fixed, floating
+
+
+def random_positions(inside, lo, hi, radii, rng, tries=40):
+    """Random sequential placement: centres for as many of ``radii`` as fit, not overlapping each other.
+
+    ``inside(centre, radius)`` says whether a ball fits the region (the box
+    ``lo``-``hi`` bounds the draws); returns (centres, the indices placed).
+    """
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    placed, keep = [], []
+    for k, r in enumerate(radii):
+        for _ in range(tries):
+            c = rng.uniform(lo + r, hi - r)
+            if inside(c, r) and all(np.linalg.norm(c - q) >= r + rq for q, rq in placed):
+                placed.append((c, r))
+                keep.append(k)
+                break
+    return np.array([c for c, _ in placed]).reshape(-1, 3), keep
+
+
+class Feed:
+    """Rocks of the template with sizes from the feed distribution, in layers; some become meta-particles."""
+
+    def __init__(self, p, template, mat, rng, meta=None):
+        self.p, self.template, self.mat, self.rng, self.meta = p, template, mat, rng, meta
+        rel = np.asarray(template["positions"])
+        self.extent = 2 * max(np.linalg.norm(rel, axis=1) + np.asarray(template["radii"]))  # per unit size
+        self.d_max = p["size_m"] * (1 + p["size_spread"])
+        self.spacing = 1.02 * self.extent * self.d_max  # room for the largest rock in any orientation
+        self.rocks = {}  # body id -> (mass kg, member ids)
+        self.meta_bonds = {}  # first sphere id of a meta-particle -> (sphere ids, bonds)
+
+    def fill(self, inside, lo, hi, velocity):
+        """Add as many rocks as fit at random in the region (``random_positions``); how many were added."""
+        p = self.p
+        volume = np.prod(np.subtract(hi, lo))
+        n = int(volume / (self.extent * p["size_m"]) ** 3 * 2) + 1  # more than can fit
+        sizes = p["size_m"] * self.rng.uniform(1 - p["size_spread"], 1 + p["size_spread"], n)
+        centres, keep = random_positions(inside, lo, hi, 0.51 * self.extent * sizes, self.rng)
+        if len(keep):
+            self.add(centres, sizes[keep], velocity)
+        return len(keep)
+
+    def add(self, centres, sizes, velocity):
+        p = self.p
+        ids, members = clump_templates.add_clumps(self.template, sizes, centres, self.rng, self.mat, velocity)
+        hosts = []
+        for i, ms in zip(ids, members):
+            if self.meta is not None and self.rng.uniform() < p["breakable_fraction"]:
+                hosts.append(i)
+            else:
+                self.rocks[i] = (O.bodies[i].state.mass, ms)
+        if hosts:
+            cell, bonder = self.meta
+            for cluster in meta_particles.replace_hosts(hosts, cell, bonder, self.rng, p["bond_strength_distribution"],
+                                                        p["bond_strength_cv"], p["surface_protrusion"]):
+                bonds = meta_particles.intact_bonds(cluster)
+                mass = sum(O.bodies[i].state.mass for i in cluster)
+                self.rocks[cluster[0]] = (mass, cluster)
+                self.meta_bonds[cluster[0]] = (cluster, len(bonds))
+
+    def positions(self):
+        """(ids, n x 3 centres) of the rocks: clump centres, meta-particles' mass centres."""
+        ids = list(self.rocks)
+        pos = np.empty((len(ids), 3))
+        for k, i in enumerate(ids):
+            if i in self.meta_bonds:
+                ms = self.meta_bonds[i][0]
+                pos[k] = np.mean([[O.bodies[j].state.pos[a] for a in range(3)] for j in ms if O.bodies[j]], axis=0)
+            else:
+                s = O.bodies[i].state.pos
+                pos[k] = (s[0], s[1], s[2])
+        return ids, pos
+
+    def erase(self, i):
+        _, ms = self.rocks.pop(i)
+        if i in self.meta_bonds:
+            for j in ms:
+                O.bodies.erase(j)
+        else:
+            O.bodies.erase(i, len(ms) > 1 or i not in ms)
+
+    def spheres(self):
+        """(n x 3 centres, radii) of every sphere of the rocks."""
+        c, r = [], []
+        for _, ms in self.rocks.values():
+            for j in ms:
+                b = O.bodies[j]
+                c.append((b.state.pos[0], b.state.pos[1], b.state.pos[2]))
+                r.append(b.shape.radius)
+        return np.asarray(c).reshape(-1, 3), np.asarray(r)
+
+
+def flake_solid_fraction(m, gap, centres, radii, rng, points=3000):
+    """Solid fraction between the roll surfaces within half a rock size of the neutral line (Monte Carlo)."""
+    from scipy.spatial import cKDTree
+
+    h = m.flake_half_height
+    pts = np.column_stack([rng.uniform(-m.s0 / 2, -m.s0 / 2 + gap, points), rng.uniform(0, m.w, points),
+                           rng.uniform(-h, h, points)])
+    # the box between the nip points lies wholly between the roll surfaces (they diverge off the line)
+    if len(radii) == 0:
+        return float("nan")
+    tree = cKDTree(centres)
+    solid = np.zeros(len(pts), dtype=bool)
+    for k, near in enumerate(tree.query_ball_point(pts, r=float(radii.max()))):
+        if near:
+            d = np.linalg.norm(centres[near] - pts[k], axis=1)
+            solid[k] = np.any(d < radii[near])
+    return float(solid.mean())
+
+
+def contact_forces(roll_members):
+    """(points, forces on the roll) of every particle contact on the given facets."""
+    pts, forces = [], []
+    for i in O.interactions:
+        if not i.isReal:
+            continue
+        if i.id1 in roll_members:
+            sign = -1.0
+        elif i.id2 in roll_members:
+            sign = 1.0
+        else:
+            continue
+        f = i.phys.normalForce + i.phys.shearForce
+        c = i.geom.contactPoint
+        pts.append((c[0], c[1], c[2]))
+        forces.append((sign * f[0], sign * f[1], sign * f[2]))
+    return np.asarray(pts).reshape(-1, 3), np.asarray(forces).reshape(-1, 3)
+
+
+class RollControl:
+    """Called every step before NewtonIntegrator: moves the floating roll, sums forces and torques."""
+
+    def __init__(self, m, fixed, floating):
+        from yade import utils
+
+        self.utils = utils
+        self.m = m
+        self.fixed, self.floating = fixed, floating
+        self.x, self.v = 0.0, 0.0
+        self.on_stop = True
+        self.k, self.every = 0, 10
+        self.reset_sums()
+
+    def reset_sums(self):
+        self.n = 0
+        self.sum = np.zeros(6)  # f_x floating, f_x fixed, torque fixed, torque floating, hydraulic force, on stop
+
+    def __call__(self):
+        u = self.utils
+        m = self.m
+        f = u.sumForces(self.floating[1], (1, 0, 0))
+        body = O.bodies[self.floating[0]]
+        self.x = body.state.pos[0] - self.x_start
+        self.v, _, self.on_stop = m.law.step(self.x, self.v, f, O.dt)
+        body.state.vel = (self.v, 0.0, 0.0)
+        self.k += 1
+        if self.k % self.every:  # the means need not see every step: every tenth is an unbiased sample
+            return
+        t_fix = u.sumTorques(self.fixed[1], (0, 1, 0), O.bodies[self.fixed[0]].state.pos)
+        t_flo = u.sumTorques(self.floating[1], (0, 1, 0), body.state.pos)
+        self.sum += (f, u.sumForces(self.fixed[1], (1, 0, 0)), t_fix, t_flo, m.law.hydraulic_force(self.x, self.v),
+                     1.0 if self.on_stop else 0.0)
+        self.n += 1
+
+    def means(self):
+        out = self.sum / max(self.n, 1)
+        self.reset_sums()
+        return out
+
+
+def simulate(ctx):
+    import __main__
+    from yade import utils
+    from yade.wrapper import (Bo1_Facet_Aabb, Bo1_Sphere_Aabb, Bo1_Wall_Aabb, ForceResetter, FrictMat,
+                              Ig2_Facet_Sphere_ScGeom, Ig2_Sphere_Sphere_ScGeom, Ig2_Wall_Sphere_ScGeom,
+                              InsertionSortCollider, InteractionLoop, Ip2_FrictMat_FrictMat_MindlinPhys,
+                              Ip2_JCFpmMat_JCFpmMat_JCFpmPhys, Law2_ScGeom_JCFpmPhys_JointedCohesiveFrictionalPM,
+                              Law2_ScGeom_MindlinPhys_Mindlin, MatchMaker, NewtonIntegrator, PyRunner)
+
+    p = ctx.params
+    if p["edges"] not in EDGES:
+        raise SceneFailure("bad_params", "edges must be one of %s" % (EDGES,))
+    m = Machine(p)
+    rng = np.random.default_rng(ctx.seed)
+    shape = p["shape_stl"]
+    path = shape if os.path.isabs(shape) else os.path.join(SHAPES_DIR, shape)
+    with ctx.timer("templates_s"):
+        try:
+            template = clump_templates.template_for(path, int(p["clump_spheres"]),
+                                                    cache_dir=os.environ.get("DEM_CAL_CACHE_DIR"))
+        except (OSError, ValueError) as exc:
+            raise SceneFailure("bad_params", "rock shape %s: %s" % (shape, exc))
+
+    cell = None
+    if p["breakable_fraction"] > 0:  # before anything else: the packing cell is built in a reset scene
+        with ctx.timer("packing_cell_s"):
+            cell = meta_particles.periodic_cell(p["fraction_radius_m"], 1.0, 0.0, 0.2, int(p["cell_spheres"]), ctx.seed)
+    mu = math.atan
+    rock = O.materials.append(FrictMat(young=p["young_modulus_Pa"], poisson=p["poisson_ratio"],
+                                       density=p["density_kg_m3"], frictionAngle=mu(p["friction_pp"])))
+    roll_mat = O.materials.append(FrictMat(young=p["young_modulus_Pa"], poisson=p["poisson_ratio"],
+                                           density=7800.0, frictionAngle=mu(p["friction_pw"])))
+    side = O.materials.append(FrictMat(young=p["young_modulus_Pa"], poisson=p["poisson_ratio"],
+                                       density=7800.0, frictionAngle=mu(p["side_wall_friction"])))
+    r_member = float(np.min(template["radii"])) * p["size_m"] * (1 - p["size_spread"])
+    e = p["restitution"]
+    mindlin = Ip2_FrictMat_FrictMat_MindlinPhys(
+        en=MatchMaker(algo="val", val=e), es=MatchMaker(algo="val", val=e),
+        frictAngle=MatchMaker(matches=[(rock, rock, mu(p["friction_pp"])), (rock, roll_mat, mu(p["friction_pw"])),
+                                       (rock, side, mu(p["side_wall_friction"]))], algo="min"),
+        eta=p["rolling_friction"], krot=p["rolling_stiffness_factor"] * p["young_modulus_Pa"] * r_member ** 3)
+    ig2 = Ig2_Sphere_Sphere_ScGeom()
+    aabb = Bo1_Sphere_Aabb()
+    ip2s, law2s = [mindlin], [Law2_ScGeom_MindlinPhys_Mindlin(includeMoment=p["rolling_friction"] > 0)]
+    meta = None
+    r_min = r_member
+    if cell is not None:
+        jcf = Ip2_JCFpmMat_JCFpmMat_JCFpmPhys()
+        ip2s.insert(0, jcf)
+        law2s.insert(0, Law2_ScGeom_JCFpmPhys_JointedCohesiveFrictionalPM())
+        bonder = meta_particles.Bonder(jcf, ig2, aabb, p["young_modulus_Pa"], p["stiffness_ratio"], mu(p["friction_pp"]),
+                                       p["density_kg_m3"], p["bond_tensile_strength_Pa"],
+                                       p["bond_shear_ratio"] * p["bond_tensile_strength_Pa"], p["interaction_range"])
+        meta = (cell, bonder)
+        r_min = min(r_min, float(np.min(cell[1])))
+
+    feed = Feed(p, template, O.materials[rock], rng, meta)
+    zf = p["feed_height_m"]
+    z_top = zf + 4 * feed.spacing
+    with ctx.timer("build_s"):
+        fixed, floating = build_machine(m, p, O.materials[roll_mat], O.materials[side], z_top, feed.d_max)
+    control = RollControl(m, fixed, floating)
+    control.x_start = O.bodies[floating[0]].state.pos[0]
+    __main__.hpgr_roll_control = control
+    O.engines = [
+        ForceResetter(),
+        InsertionSortCollider([aabb, Bo1_Facet_Aabb(), Bo1_Wall_Aabb()], verletDist=0.2 * r_min),
+        InteractionLoop([ig2, Ig2_Facet_Sphere_ScGeom(), Ig2_Wall_Sphere_ScGeom()], ip2s, law2s),
+        PyRunner(command="hpgr_roll_control()", iterPeriod=1),
+        NewtonIntegrator(damping=0.0, gravity=(0, 0, -9.81)),  # no numerical damping in a flow (YADE_NOTES)
+    ]
+    O.dt = p["timestep_safety"] * r_min * math.sqrt(p["density_kg_m3"] / p["young_modulus_Pa"])
+
+    # fill the wedge and the chute up to the feed height (rocks fit between the rolls at the start gap)
+    m.flake_half_height = 0.5 * p["size_m"]
+    half_chute = float(m.half_width(zf, m.s0))
+    z_insert = zf + feed.spacing / 2
+
+    def in_wedge(c, r):
+        return abs(c[0]) + r < float(m.half_width(min(c[2], zf), m.s0)) - 0.0 and c[2] - r > 0
+
+    with ctx.timer("build_s"):
+        feed.fill(in_wedge, (-half_chute, 0.0, 0.0), (half_chute, m.w, z_insert + feed.spacing), (0, 0, -m.u))
+    z_count = -feed.d_max  # through the gap (or past the ends) once the centre is a rock size below the line
+    z_erase = -max(0.1, 4 * feed.d_max)
+    feed_lo, feed_hi = (-half_chute, 0.0, z_insert), (half_chute, m.w, z_insert + 2 * feed.spacing)
+
+    sample_steps = max(1, int(round(p["sample_interval_s"] / O.dt)))
+    passed_mass = bypass_mass = 0.0
+    passed_bonds = [0, 0]  # bonds made, bonds still intact, in meta-particles that went through
+    roll_rows, passed_rows = [], []
+    maps = [hpgr_machine.PressureMap(m.R, m.w, p["map_angle_bin_rad"], int(p["map_width_bins"])) for _ in range(2)]
+    map_force_check = np.zeros(2)
+    flake_samples = []
+    counted = set()
+    box_lo = (m.x_fixed - m.R - 1.0, -1.0, z_erase - 1.0)
+    box_hi = (m.x_float0 + m.R + 1.0, m.w + 1.0, z_top + 1.0)
+    with ctx.timer("stepping_s"):
+        while O.time < p["max_time_s"]:
+            scene_kit.advance(sample_steps)
+            means = control.means()
+            gap = m.s0 + control.x
+            ids, pos = feed.positions()
+            if len(pos) and not np.all(np.isfinite(pos)):
+                raise SceneFailure("exploded", "a rock has a non-finite position at step %d" % O.iter)
+            for k in np.flatnonzero(pos[:, 2] < z_count) if len(pos) else []:
+                i = ids[k]
+                if i in counted:
+                    continue
+                counted.add(i)
+                mass = feed.rocks[i][0]
+                if 0.0 <= pos[k, 1] <= m.w:
+                    passed_mass += mass
+                    if i in feed.meta_bonds:
+                        cluster, made = feed.meta_bonds[i]
+                        passed_bonds[0] += made
+                        passed_bonds[1] += len(meta_particles.intact_bonds(cluster))
+                else:
+                    bypass_mass += mass
+            for k in np.flatnonzero(pos[:, 2] < z_erase) if len(pos) else []:
+                counted.discard(ids[k])
+                feed.erase(ids[k])
+            # choke feeding: a new layer whenever the bed surface is below the feed height
+            top = float(pos[pos[:, 2] > 0, 2].max()) if len(pos) and np.any(pos[:, 2] > 0) else 0.0
+            if top < zf:
+                feed.fill(lambda c, r: True, feed_lo, feed_hi, (0, 0, -m.u))
+            roll_rows.append((O.time, control.x, control.v, gap, means[0] / m.scale, means[4] / m.scale,
+                              means[2] / m.scale, means[3] / m.scale, means[5]))
+            passed_rows.append((O.time, passed_mass / m.scale, bypass_mass / m.scale))
+            if O.time >= p["steady_start_s"]:
+                for roll, side_sign, mp in ((fixed, 1, maps[0]), (floating, -1, maps[1])):
+                    c = O.bodies[roll[0]].state.pos
+                    pts, frc = contact_forces(set(roll[1]))
+                    mp.add((c[0], c[2]), side_sign, pts, frc)
+                map_force_check += (utils.sumForces(floating[1], (1, 0, 0)), utils.sumForces(floating[1], (0, 0, 1)))
+                centres, radii = feed.spheres()
+                near = np.abs(centres[:, 2]) < 2 * feed.d_max if len(radii) else []
+                flake_samples.append(flake_solid_fraction(m, gap, centres[near], radii[near], rng))
+            if O.iter % 500 < sample_steps:
+                scene_kit.check_health(box_lo, box_hi, p["max_speed_m_s"])
+            if gap > m.s0 + 6 * feed.d_max:
+                raise SceneFailure("exploded", "the floating roll opened to a gap of %.4g m at t = %.3f s: the preload "
+                                   "cannot hold the bed (raise preload_force_N or spring_stiffness_N_m)" % (gap, O.time))
+    return respond(ctx, p, m, np.array(roll_rows), np.array(passed_rows), maps, map_force_check, flake_samples,
+                   passed_bonds, feed)
+
+
+def respond(ctx, p, m, roll, passed, maps, map_force_check, flake_samples, passed_bonds, feed):
+    """Steady-window responses and series from the sampled rows."""
+    steady = roll[:, 0] >= p["steady_start_s"]
+    if steady.sum() < 3:
+        raise SceneFailure("bad_params", "max_time_s %.3g leaves fewer than three samples after steady_start_s %.3g"
+                           % (p["max_time_s"], p["steady_start_s"]))
+    t = roll[:, 0]
+    gap = roll[:, 3]
+    gap_mean, gap_std = float(gap[steady].mean()), float(gap[steady].std())
+    rate = float(np.polyfit(passed[steady, 0], passed[steady, 1], 1)[0])  # full-machine kg/s
+    bypass = float(np.polyfit(passed[steady, 0], passed[steady, 2], 1)[0])
+    force = float(roll[steady, 4].mean())  # particle force on the floating roll, full machine (N)
+    t_fix, t_flo = float(roll[steady, 6].mean()), float(roll[steady, 7].mean())
+    power = -(t_fix * m.omega + t_flo * -m.omega)  # the motors work against the bed's torques
+    phi = float(np.nanmean(flake_samples)) if flake_samples else float("nan")
+    flake_density = phi * p["density_kg_m3"]
+    plug = hpgr_machine.plug_flow_mass_flow(flake_density, gap_mean, m.b, m.u)
+    # how long to a steady gap: the 10 ms running mean stays within +-5 % (or 2 sd) of the steady mean after it
+    k = max(1, int(round(0.01 / (t[1] - t[0])))) if len(t) > 1 else 1
+    smooth = np.convolve(gap, np.ones(k) / k, mode="valid")  # trailing means, ending at t[k-1:]
+    band = max(0.05 * gap_mean, 2 * gap_std)
+    outside = np.flatnonzero(np.abs(smooth - gap_mean) > band)
+    t_steady = float(t[k - 1 + outside[-1] + 1]) if len(outside) and outside[-1] + 1 < len(smooth) else \
+        (float(t[k - 1]) if not len(outside) else float("nan"))
+    sections = []
+    for name, mp, side in (("fixed", maps[0], 1), ("floating", maps[1], -1)):
+        angles, normal, shear = mp.angle_profile()
+        widths, across = mp.width_profile()
+        sections.append((name, mp, side, angles, normal, shear, widths, across))
+    _, fmap, _, angles, normal, shear, widths, across = sections[1]
+    snapshots = max(fmap.snapshots, 1)
+    rebuilt = fmap.total_force_xz(-1)
+    contacts = fmap.force_sum / snapshots
+    summed = map_force_check / snapshots
+    centre = across[len(across) // 3: len(across) - len(across) // 3]
+    edge = np.concatenate([across[:1], across[-1:]])
+    ctx.add_series("roll", ["time_s", "floating_position_m", "floating_velocity_m_s", "gap_m", "particle_force_N",
+                            "hydraulic_force_N", "torque_fixed_N_m", "torque_floating_N_m", "on_stop_bars"],
+                   roll.tolist())
+    ctx.add_series("throughput", ["time_s", "passed_mass_kg", "bypass_mass_kg"], passed.tolist())
+    map_rows, profile_rows, width_rows = [], [], []
+    for k, (name, mp, _, ang, nrm, shr, wid, acr) in enumerate(sections):
+        sn, ss = mp.stresses()
+        for a in range(sn.shape[0]):
+            if np.any(sn[a] != 0):
+                for j in range(sn.shape[1]):
+                    map_rows.append((k, 0.5 * (mp.angles[a] + mp.angles[a + 1]), 0.5 * (mp.widths[j] + mp.widths[j + 1]),
+                                     sn[a, j], ss[a, j]))
+                profile_rows.append((k, ang[a], nrm[a], shr[a]))
+        width_rows += [(k, y, s) for y, s in zip(wid, acr)]
+    ctx.add_series("pressure_map", ["roll", "angle_rad", "y_m", "normal_stress_Pa", "shear_stress_Pa"], map_rows)
+    ctx.add_series("angle_profile", ["roll", "angle_rad", "normal_stress_Pa", "shear_stress_Pa"], profile_rows)
+    ctx.add_series("width_profile", ["roll", "y_m", "normal_stress_Pa"], width_rows)
+    mc = rate / (m.b * 2 * m.R * m.u)  # kg/s / (m^2 m/s) = kg/m^3 (SI of t s/(h m^3))
+    responses = {
+        "working_gap_m": gap_mean,
+        "working_gap_std_m": gap_std,
+        "steady_gap_time_s": t_steady,
+        "mass_flow_kg_s": rate,
+        "throughput_t_h": rate * 3.6,
+        "specific_throughput_kg_m3": mc,
+        "bypass_mass_flow_kg_s": bypass,
+        "bypass_fraction": bypass / (rate + bypass) if rate + bypass > 0 else float("nan"),
+        "flake_solid_fraction": phi,
+        "flake_density_kg_m3": flake_density,
+        "plug_flow_mass_flow_kg_s": plug,
+        "plug_flow_difference": (rate - plug) / plug if plug > 0 else float("nan"),
+        "pressing_force_N": force,
+        "specific_pressing_force_Pa": force / (2 * m.R * m.b),
+        "hydraulic_force_N": float(roll[steady, 5].mean()),
+        "torque_fixed_N_m": t_fix,
+        "torque_floating_N_m": t_flo,
+        "power_W": power,
+        "specific_energy_J_kg": power / rate if rate > 0 else float("nan"),
+        "peak_pressure_Pa": float(normal.max()) if len(normal) else float("nan"),
+        "peak_pressure_angle_rad": hpgr_machine.peak_angle(angles, normal),
+        "shear_reversal_angle_rad": hpgr_machine.shear_reversal_angle(angles, normal, shear),
+        "edge_pressure_ratio": float(edge.mean() / centre.mean()) if len(centre) and centre.mean() > 0 else float("nan"),
+        "stop_bar_fraction": float(roll[steady, 8].mean()),
+        "natural_frequency_Hz": m.law.natural_frequency_hz,
+        "damping_ratio": m.law.damping_ratio,
+        "broken_bond_fraction": 1 - passed_bonds[1] / passed_bonds[0] if passed_bonds[0] else float("nan"),
+        "simulated_time_s": float(O.time),
+    }
+    return {"responses": responses, "diagnostics": {
+        "map_force_floating_N": {"rebuilt_from_map": rebuilt.tolist(), "contacts": contacts.tolist(),
+                                 "sumForces": summed.tolist(), "unmapped": fmap.unmapped_N / snapshots},
+        "map_snapshots": fmap.snapshots, "rocks_in_scene": len(feed.rocks), "modelled_width_m": m.w,
+        "width_scale": m.scale, "template": feed.template, "sample_interval_s": float(t[1] - t[0]) if len(t) > 1 else 0}}
+
+
+if __name__ == "__main__":
+    scene_kit.main(simulate)
