@@ -33,12 +33,15 @@ class QualityGateError(DemCalError):
     exit_code = 5
 
 
-def _target_pairs(study: Study) -> list[tuple]:
-    """(target, condition name) for every target at each condition it applies to."""
+def _target_pairs(study: Study, holdout: bool = False) -> list[tuple]:
+    """(target, condition name) for every target at each condition it applies to.
+
+    Held-out conditions count only with ``holdout`` (verification): they are predicted, not fitted.
+    """
     if not study.targets:
         raise StageOrderError(f"{study.path}: calibration needs 'targets' (lab values) in the study file.")
-    names = [c.name for c in study.conditions]
-    return [(t, c) for t in study.targets for c in ([t.condition] if t.condition else names)]
+    names = [c.name for c in (study.conditions if holdout else study.design_conditions)]
+    return [(t, c) for t in study.targets for c in ([t.condition] if t.condition else names) if c in names]
 
 
 class Objectives:
@@ -166,13 +169,16 @@ def target_delta(target) -> float:
 
 
 def _stage_plan(study: Study, name: str, family: str, points: list[tuple[str, dict, dict]],
-                replicates: int) -> list[tuple]:
-    """Write a stage plan (points given as (kind, coded, natural)) with its jobs and runs; return the jobs."""
+                replicates: int, holdout: bool = False) -> list[tuple]:
+    """Write a stage plan (points given as (kind, coded, natural)) with its jobs and runs; return the jobs.
+
+    With ``holdout`` (verification) the held-out conditions run too.
+    """
     scene_hash = study.scene.code_hash()
     rows, jobs, runs = [], [], {}
     for p, (kind, coded, values) in enumerate(points):
         rows.append({"point": p, "kind": kind, "coded": coded, "natural": values})
-        for condition in study.conditions:
+        for condition in (study.conditions if holdout else study.design_conditions):
             for rep in range(replicates):
                 spec = run_spec(study, values, condition, rep, scene_hash)
                 jobs.append((p, condition.name, rep, spec["run_id"]))
@@ -202,7 +208,8 @@ def augment_and_validate(study: Study, budget: int, on_event=None) -> dict:
                 coded = {f.name: 0.0 for f in study.factors} | {n: float(v) for n, v in zip(names, row)}
                 full = np.array([[coded[f.name] for f in study.factors]])
                 points.append(("augment", coded, natural_values(study, full)[0]))
-        cost = len(points) * len(study.conditions) + len(result["congruent"]) * study.calibration["replicates"]
+        cost = (len(points) * len(study.design_conditions)
+                + len(result["congruent"]) * len(study.conditions) * study.calibration["replicates"])
         if used + cost > budget:
             break
         round_ += 1
@@ -225,14 +232,15 @@ def validate(study: Study, on_event=None) -> dict:
         raise StageOrderError(f"{study.path}: `dem-cal calibrate` first.")
     chosen = list(dict.fromkeys(study.calibration["verify"]))
     picks = [(name, cal["picks"][name]["coded"], cal["picks"][name]["natural"]) for name in chosen]
-    jobs = _stage_plan(study, VALIDATE_PLAN, "verification", picks, study.calibration["replicates"])
+    jobs = _stage_plan(study, VALIDATE_PLAN, "verification", picks, study.calibration["replicates"], holdout=True)
     batch.run(study, plans=[VALIDATE_PLAN], on_event=on_event)
     frame = finished_runs(study, plans=[VALIDATE_PLAN])
     results = {}
     for p, name in enumerate(chosen):
         rows = frame[frame.point == p]
         checks = {}
-        for t, c in _target_pairs(study):
+        held_out = {c.name for c in study.conditions if c.holdout}
+        for t, c in _target_pairs(study, holdout=True):
             sim = rows[rows.condition == c][t.response].astype(float).to_numpy()
             key = f"{t.response}@{c}"
             y_ref = float(np.mean(t.values_si))
@@ -240,12 +248,13 @@ def validate(study: Study, on_event=None) -> dict:
             y_sim = float(np.mean(sim)) if len(sim) else float("nan")
             checks[key] = {"y_ref": y_ref, "delta": delta, "y_sim_mean": y_sim,
                            "y_sim_runs": sim.tolist(), "y_sim_std": float(np.std(sim, ddof=1)) if len(sim) > 1 else None,
-                           "predicted": cal["picks"][name]["predicted"].get(key),
+                           "predicted": cal["picks"][name]["predicted"].get(key), "held_out": c in held_out,
                            "congruent": bool(len(sim)) and bool(congruent(y_ref, y_sim, delta)),
                            "eps": float(abs(1 - y_sim / y_ref)) if len(sim) else None}
         planned = sum(1 for j in jobs if j[0] == p)
         results[name] = {"natural": cal["picks"][name]["natural"], "checks": checks,
-                         "congruent": all(v["congruent"] for v in checks.values()),
+                         "congruent": all(v["congruent"] for v in checks.values() if not v["held_out"]),
+                         "held_out_congruent": {k: v["congruent"] for k, v in checks.items() if v["held_out"]},
                          "runs": rows.run_id.tolist(), "failed_runs": planned - len(rows)}
     out = {"points": results, "congruent": {k: v["congruent"] for k, v in results.items()}}
     with Store(study.study_dir / "store.sqlite") as store:

@@ -138,7 +138,7 @@ def expand(study: Study, active: list[str] | None = None) -> list[PlannedPlan]:
                                      f"narrow the factor's bounds.")
             points.append({"point": p, "kind": kind, "coded": dict(zip(space.names, coded_row.tolist())),
                            "natural": values})
-            for condition in study.conditions:
+            for condition in study.design_conditions:
                 for rep in range(study.replicates):
                     spec_run = run_spec(study, values, condition, rep + repeat * study.replicates, scene_hash)
                     jobs.append((p, condition.name, rep, spec_run["run_id"]))

@@ -170,6 +170,29 @@ def _verification(fig_set: _Figures, val: dict) -> None:
     fig_set.add(fig, "verification", "Verification: YADE runs at the picked points against the lab targets")
 
 
+def _predicted_measured(fig_set: _Figures, val: dict) -> None:
+    """Per response: YADE at each pick against the lab at every condition (calibrated on: filled, held out: open)."""
+    checks = [(pick, key, c) for pick, res in val["points"].items() for key, c in res["checks"].items()]
+    if not any(c.get("held_out") for _, _, c in checks):
+        return
+    responses = list(dict.fromkeys(key.split("@")[0] for _, key, _ in checks))
+    fig, axes = plt.subplots(1, len(responses), figsize=(3.4 * len(responses), 3.2), squeeze=False)
+    for ax, response in zip(axes[0], responses):
+        mine = [(pick, key, c) for pick, key, c in checks if key.split("@")[0] == response]
+        lo = min(min(c["y_ref"] - c["delta"], c["y_sim_mean"]) for _, _, c in mine)
+        hi = max(max(c["y_ref"] + c["delta"], c["y_sim_mean"]) for _, _, c in mine)
+        ax.plot([lo, hi], [lo, hi], color="0.6", lw=1)
+        for pick, key, c in mine:
+            ax.errorbar([c["y_ref"]], [c["y_sim_mean"]], xerr=[c["delta"]], fmt="o", capsize=2, ms=5,
+                        mfc="none" if c.get("held_out") else "tab:blue", color="tab:blue")
+            ax.annotate(key.split("@")[1], (c["y_ref"], c["y_sim_mean"]), fontsize=6)
+        ax.set_xlabel(f"lab {response}", fontsize=8)
+        ax.set_ylabel("YADE (verification)", fontsize=8)
+        ax.tick_params(labelsize=7)
+    fig_set.add(fig, "predicted_measured", "Predicted against measured: filled = calibrated on, open = held out "
+                "(bars: lab +- Delta)")
+
+
 def _curves(fig_set: _Figures, study: Study, frame: pd.DataFrame) -> None:
     """The series the scene declares as plots (``plots`` in its JSON), for every verification run."""
     rows = frame[(frame.plan == VALIDATE_PLAN) & (frame.status == "ok")]
@@ -308,6 +331,56 @@ def _size_effect(fig_set: _Figures, study: Study, frame: pd.DataFrame) -> list[s
     return fig_set.take() + [_table(table)]
 
 
+def expectation_table(study: Study, frame: pd.DataFrame) -> pd.DataFrame:
+    """Each expectation: the response's mean at every value of the parameter (finished design runs), and
+    whether it moves the expected way at every step (holds), mostly (Spearman's rho of the means beyond
+    +-0.8 the right way) or not."""
+    from scipy.stats import spearmanr
+
+    rows = []
+    ok = frame[(frame.status == "ok") & ~frame.plan.str.startswith("@")] if len(frame) else frame
+    for spec in study.raw["report"]["expectations"]:
+        x, response = spec["x"], spec["response"]
+        means = ok.groupby(x)[response].apply(lambda v: float(np.nanmean(v.astype(float)))) if len(ok) else pd.Series()
+        order = spec.get("order") or sorted(means.index)
+        levels = [v for v in order if v in means.index]
+        y = np.array([means[v] for v in levels])
+        sign = 1 if spec["trend"] == "increasing" else -1
+        steps = np.sign(np.diff(y)) * sign
+        if len(y) < 2 or not np.all(np.isfinite(y)):
+            verdict, rho = "not enough runs", float("nan")
+        else:
+            rho = float(spearmanr(np.arange(len(y)), y)[0]) if len(y) > 2 else float(np.sign(y[1] - y[0]))
+            verdict = "holds" if np.all(steps > 0) else "mostly" if sign * rho >= 0.8 else "does not hold"
+        rows.append({"expectation": f"{response} {spec['trend']} with {x}", "verdict": verdict,
+                     "Spearman rho": rho, **{f"{x}={v:g}" if not isinstance(v, str) else f"{x}={v}": yi
+                                            for v, yi in zip(levels, y)}})
+    return pd.DataFrame(rows)
+
+
+def _expectations(fig_set: _Figures, study: Study, frame: pd.DataFrame) -> list[str]:
+    table = expectation_table(study, frame)
+    specs = study.raw["report"]["expectations"]
+    fig, axes = plt.subplots(1, len(specs), figsize=(3.4 * len(specs), 3.0), squeeze=False)
+    ok = frame[(frame.status == "ok") & ~frame.plan.str.startswith("@")] if len(frame) else frame
+    for ax, spec, (_, row) in zip(axes[0], specs, table.iterrows()):
+        if len(ok):
+            order = spec.get("order") or sorted(ok[spec["x"]].dropna().unique())
+            pos = {v: k for k, v in enumerate(order)}
+            xs = ok[spec["x"]].map(pos) if spec.get("order") else ok[spec["x"]]
+            ax.scatter(xs, ok[spec["response"]].astype(float), s=14)
+            if spec.get("order"):
+                ax.set_xticks(range(len(order)), [str(v) for v in order], fontsize=7)
+            elif all(v > 0 for v in order) and max(order) / min(order) > 20:
+                ax.set_xscale("log")
+        ax.set_xlabel(spec["x"], fontsize=8)
+        ax.set_ylabel(spec["response"], fontsize=8)
+        ax.set_title(f"{spec['trend']}: {row['verdict']}", fontsize=8)
+        ax.tick_params(labelsize=7)
+    fig_set.add(fig, "expectations", "Face-validity expectations: each response against the swept parameter")
+    return fig_set.take() + [_table(table)]
+
+
 def report(study: Study) -> Path:
     """Write ``<study_dir>/report/report.html`` from what the store holds; stages not run are said so."""
     folder = study.study_dir / "report"
@@ -339,6 +412,9 @@ def report(study: Study) -> Path:
     if (study.raw.get("report") or {}).get("beverloo") and len(frame):
         sections.append("<h2>Beverloo</h2>")
         sections += _beverloo(figs, study, frame)
+    if (study.raw.get("report") or {}).get("expectations"):
+        sections.append("<h2>Expectations</h2>")
+        sections += _expectations(figs, study, frame)
     if (study.raw.get("report") or {}).get("size_effect"):
         sections.append("<h2>Size effect</h2>")
         sections += _size_effect(figs, study, frame)
@@ -375,14 +451,23 @@ def report(study: Study) -> Path:
     sections.append("<h2>Verification</h2>")
     if val:
         _verification(figs, val)
+        _predicted_measured(figs, val)
         _curves(figs, study, frame)
         sections += figs.take()
         rows = [{"pick": pick, "response": key, "lab": c["y_ref"], "Delta": c["delta"], "YADE mean": c["y_sim_mean"],
-                 "surrogate": c["predicted"], "eps": c["eps"], "congruent": c["congruent"]}
+                 "surrogate": c["predicted"], "eps": c["eps"], "congruent": c["congruent"],
+                 "held out": bool(c.get("held_out"))}
                 for pick, res in val["points"].items() for key, c in res["checks"].items()]
         sections.append(_table(pd.DataFrame(rows)))
         verdict = ", ".join(f"{k}: {'congruent' if v else 'NOT congruent'}" for k, v in val["congruent"].items())
-        sections.append(f"<p><b>Pragmatic congruence</b> |y_ref - y_sim| &le; &Delta;: {verdict}</p>")
+        sections.append(f"<p><b>Pragmatic congruence</b> |y_ref - y_sim| &le; &Delta; (calibration targets): "
+                        f"{verdict}</p>")
+        for pick, res in val["points"].items():
+            held = res.get("held_out_congruent") or {}
+            if held:
+                hits = sum(held.values())
+                sections.append(f"<p><b>Held-out predictions</b> ({pick}): {hits} of {len(held)} congruent: "
+                                + ", ".join(f"{k} {'yes' if v else 'no'}" for k, v in held.items()) + "</p>")
     else:
         sections.append("<p>not run (<code>dem-cal validate</code>)</p>")
     style = ("body{font-family:sans-serif;max-width:1100px;margin:auto} table.t{border-collapse:collapse;"

@@ -69,9 +69,13 @@ STUDY_SCHEMA: dict[str, Any] = {
         },
         "conditions": {
             "type": "array", "minItems": 1,
-            "description": "operating settings; every design point runs at every condition",
-            "items": {"type": "object", "properties": {"name": {"type": "string", "pattern": NAME}},
-                      "additionalProperties": _value},
+            "description": "operating settings; every design point runs at every condition (but the held-out ones)",
+            "items": {"type": "object", "properties": {
+                "name": {"type": "string", "pattern": NAME},
+                "holdout": {"type": "boolean", "default": False,
+                            "description": "a held-out test: not in the design plans nor in the calibration; "
+                                           "verification runs predict it and its targets are checked"}},
+                "additionalProperties": _value},
         },
         "responses": {"type": "array", "items": {"type": "string"}, "minItems": 1, "uniqueItems": True},
         "plans": {
@@ -161,6 +165,22 @@ STUDY_SCHEMA: dict[str, Any] = {
                                                                     "the slot length across the depth (m)"},
                     },
                 },
+                "expectations": {
+                    "type": "array", "minItems": 1,
+                    "description": "face-validity checks: a response should rise or fall along a parameter (a "
+                                   "factor or a condition); the report says whether it holds, with the numbers",
+                    "items": {
+                        "type": "object", "additionalProperties": False, "required": ["x", "response", "trend"],
+                        "properties": {
+                            "x": {"type": "string", "description": "the parameter swept (factor or condition)"},
+                            "response": {"type": "string"},
+                            "trend": {"enum": ["increasing", "decreasing"]},
+                            "order": {"type": "array", "minItems": 2, "items": {"type": ["string", "number"]},
+                                      "description": "the order of the parameter's values (needed for a choice "
+                                                     "parameter; numbers are sorted by value otherwise)"},
+                        },
+                    },
+                },
                 "size_effect": {
                     "type": "object", "additionalProperties": False, "required": ["size", "response"],
                     "description": "plot a force response and its strength 2.8F/(pi d^2) against the size "
@@ -222,7 +242,9 @@ STUDY_SCHEMA: dict[str, Any] = {
 
 UNIT_FACTORS = {"Pa": 1.0, "kPa": 1e3, "MPa": 1e6, "GPa": 1e9, "N": 1.0, "kN": 1e3, "m": 1.0, "mm": 1e-3,
                 "kg": 1.0, "g": 1e-3, "s": 1.0, "m/s": 1.0, "N/m": 1.0, "-": 1.0, "rad": 1.0,
-                "kg/m^3": 1.0, "kg/s": 1.0, "g/s": 1e-3, "W": 1.0, "deg": math.pi / 180}
+                "kg/m^3": 1.0, "kg/s": 1.0, "g/s": 1e-3, "W": 1.0, "deg": math.pi / 180,
+                "kW": 1e3, "t/h": 1 / 3.6, "kWh/t": 3600.0, "J/kg": 1.0, "N/mm^2": 1e6, "t/m^3": 1e3,
+                "t s/(h m^3)": 1 / 3.6}
 
 
 @dataclass(frozen=True)
@@ -238,6 +260,7 @@ class Factor:
 class Condition:
     name: str
     values: dict[str, float]
+    holdout: bool = False
 
 
 @dataclass(frozen=True)
@@ -272,6 +295,11 @@ class Study:
     surrogate: dict = field(default_factory=dict)
     calibration: dict = field(default_factory=dict)
     raw: dict = field(repr=False, default_factory=dict)
+
+    @property
+    def design_conditions(self) -> list[Condition]:
+        """The conditions the design plans run at and the calibration fits (all but the held-out ones)."""
+        return [c for c in self.conditions if not c.holdout]
 
     def plan(self, name: str) -> dict:
         return next(p for p in self.plans if p["name"] == name)
@@ -380,7 +408,7 @@ def load_study(path: str | os.PathLike, study_dir: str | os.PathLike | None = No
         key = f"conditions[{i}]"
         values = {}
         for name, value in c.items():
-            if name == "name":
+            if name in ("name", "holdout"):
                 continue
             p = param(name, f"{key}.{name}")
             if name in factor_names:
@@ -389,7 +417,9 @@ def load_study(path: str | os.PathLike, study_dir: str | os.PathLike | None = No
         cname = c.get("name", f"c{i}")
         if any(x.name == cname for x in conditions):
             raise StudyError(source, key + ".name", f"condition name {cname!r} is used twice.")
-        conditions.append(Condition(cname, values))
+        conditions.append(Condition(cname, values, bool(c.get("holdout", False))))
+    if conditions and all(c.holdout for c in conditions):
+        raise StudyError(source, "conditions", "every condition is held out: the design needs at least one.")
 
     responses = data.get("responses") or sorted(scene.responses)
     for i, r in enumerate(responses):
@@ -408,15 +438,19 @@ def load_study(path: str | os.PathLike, study_dir: str | os.PathLike | None = No
     surrogate = {"kind": "polynomial", "terms": "screening", "selection": "backward", "q2_threshold": 0.5,
                  "folds": 5, **(data.get("surrogate") or {})}
     calibration = _check_calibration(source, data.get("calibration") or {}, responses, scene)
-    for section, spec in (data.get("report") or {}).items():  # names in a report section must exist
+    for section, specs in (data.get("report") or {}).items():  # names in a report section must exist
         param_keys, response_keys = REPORT_KEYS[section]
-        for key in param_keys:
-            if key in spec:
-                param(spec[key], f"report.{section}.{key}")
-        for key in response_keys:
-            if spec[key] not in responses:
-                raise StudyError(source, f"report.{section}.{key}", f"{spec[key]!r} is not among the study's "
-                                 f"responses {responses}.")
+        for i, spec in enumerate(specs if isinstance(specs, list) else [specs]):
+            where = f"report.{section}" + (f"[{i}]" if isinstance(specs, list) else "")
+            for key in param_keys:
+                if key in spec:
+                    param(spec[key], f"{where}.{key}")
+            for key in response_keys:
+                if spec[key] not in responses:
+                    raise StudyError(source, f"{where}.{key}", f"{spec[key]!r} is not among the study's "
+                                     f"responses {responses}.")
+            if section == "expectations":
+                _check_expectation(source, where, spec, factor_names, conditions)
     if study_dir is None:
         study_dir = path.parent / data.get("study_dir", f"studies/{data['name']}")
     return Study(path, data["name"], scene, fidelity, fixed, factors, conditions, list(responses), plans,
@@ -426,7 +460,21 @@ def load_study(path: str | os.PathLike, study_dir: str | os.PathLike | None = No
 
 # report section -> (keys naming scene parameters, keys naming responses)
 REPORT_KEYS = {"beverloo": (("outlet", "particle_size", "depth"), ("response", "bulk_density")),
-               "size_effect": (("size",), ("response",))}
+               "size_effect": (("size",), ("response",)), "expectations": (("x",), ("response",))}
+
+
+def _check_expectation(source: str, where: str, spec: dict, factor_names: set, conditions: list) -> None:
+    """An expectation's parameter must vary in the study; a choice parameter needs its values' order."""
+    x = spec["x"]
+    values = {c.values[x] for c in conditions if x in c.values}
+    if x not in factor_names and len(values) < 2:
+        raise StudyError(source, f"{where}.x", f"{x!r} must be a factor or take two or more values over the "
+                         f"conditions to show a trend.")
+    if x not in factor_names and any(isinstance(v, str) for v in values):
+        order = spec.get("order")
+        if not order or set(order) != values:
+            raise StudyError(source, f"{where}.order", f"{x!r} takes the values {sorted(values)}: list them all "
+                             f"in 'order' (the direction of the trend).")
 
 TWO_LEVEL_DESIGNS = ("plackett_burman", "fractional_factorial", "full_factorial", "foldover")
 

@@ -194,3 +194,22 @@ def shear_reversal_angle(angles, normal, shear):
 def plug_flow_mass_flow(flake_density_kg_m3, gap_m, width_m, speed_m_s):
     """Plug-flow throughput (1 - eps) rho_s s b R omega = rho_flake s b u (kg/s)."""
     return flake_density_kg_m3 * gap_m * width_m * speed_m_s
+
+
+def torres_casali(diameter_m, length_m, pressure_Pa, feed_density_kg_m3, gap_m, speed_m_s, flake_density_kg_m3):
+    """Torres & Casali (2009) HPGR model in SI: nip angle, throughput, force, power, specific energy.
+
+    Eq. 6 (inter-particle compression angle from the gap and the feed and
+    flake densities), 7 (plug flow), 8 (F = RP D L / 2, RP the operating
+    pressure on the projected area), 10 (P = 2 F sin(a/2) U), 11, 12 (critical
+    size) and 15 (height of the compression zone).
+    """
+    D, s0, rho_a, delta = diameter_m, gap_m, feed_density_kg_m3, flake_density_kg_m3
+    cos_a = ((s0 + D) + math.sqrt((s0 + D) ** 2 - 4 * s0 * delta * D / rho_a)) / (2 * D)
+    a = math.acos(cos_a)
+    mass_flow = plug_flow_mass_flow(delta, s0, length_m, speed_m_s)
+    force = pressure_Pa * D * length_m / 2
+    power = 2 * force * math.sin(a / 2) * speed_m_s
+    return {"nip_angle_rad": a, "mass_flow_kg_s": mass_flow, "force_N": force, "power_W": power,
+            "specific_energy_J_kg": power / mass_flow, "critical_size_m": s0 + D * (1 - cos_a),
+            "compression_height_m": D / 2 * math.sin(a)}

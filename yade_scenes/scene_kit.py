@@ -197,7 +197,8 @@ def check_health(domain_min, domain_max, max_speed_m_s):
             raise SceneFailure("exploded", "body %d left the domain box at step %d (pos %s)" % (b.id, O.iter, pos.tolist()))
         speed = math.sqrt(v[0] ** 2 + v[1] ** 2 + v[2] ** 2)
         if speed > max_speed_m_s:
-            raise SceneFailure("exploded", "body %d moves at %.3g m/s > %.3g m/s at step %d" % (b.id, speed, max_speed_m_s, O.iter))
+            raise SceneFailure("exploded", "body %d moves at %.3g m/s > %.3g m/s at step %d (t = %.4g s, at %s)"
+                               % (b.id, speed, max_speed_m_s, O.iter, O.time, np.round(pos, 4).tolist()))
 
 
 def cached_pack(key, build):
