@@ -204,8 +204,9 @@ def validate_cmd(st: study_mod.Study, augment: bool = False, budget: int = 30) -
     for name, r in res["points"].items():
         click.echo(f"{name}: {'congruent' if r['congruent'] else 'NOT congruent'}")
         for key, c in r["checks"].items():
-            click.echo(f"  {key:40s} lab {c['y_ref']:.4g} +- {c['delta']:.3g}  YADE {c['y_sim_mean']:.4g}  "
-                       f"surrogate {c['predicted']:.4g}")
+            tail = (f"held out: {'congruent' if c['congruent'] else 'NOT congruent'}" if c.get("held_out")
+                    else f"surrogate {c['predicted']:.4g}")
+            click.echo(f"  {key:40s} lab {c['y_ref']:.4g} +- {c['delta']:.3g}  YADE {c['y_sim_mean']:.4g}  {tail}")
 
 
 @study_command("report")

@@ -351,7 +351,7 @@ def expectation_table(study: Study, frame: pd.DataFrame) -> pd.DataFrame:
             verdict, rho = "not enough runs", float("nan")
         else:
             rho = float(spearmanr(np.arange(len(y)), y)[0]) if len(y) > 2 else float(np.sign(y[1] - y[0]))
-            verdict = "holds" if np.all(steps > 0) else "mostly" if sign * rho >= 0.8 else "does not hold"
+            verdict = "holds" if np.all(steps > 0) else "mostly" if sign * rho >= 0.8 - 1e-9 else "does not hold"
         rows.append({"expectation": f"{response} {spec['trend']} with {x}", "verdict": verdict,
                      "Spearman rho": rho, **{f"{x}={v:g}" if not isinstance(v, str) else f"{x}={v}": yi
                                             for v, yi in zip(levels, y)}})

@@ -80,7 +80,7 @@ class Machine:
 
 
 def roll_clump(m, centre_x, y0, y1, mat, segments):
-    """A roll as one kinematic clump of facets; (clump id, member ids)."""
+    """A roll as one kinematic clump of facets (spun by RollControl); (clump id, member ids)."""
     from yade import utils
 
     facets = []
@@ -101,14 +101,13 @@ def quad(a, b, c, d, mat):
 
 
 def build_machine(m, p, roll_mat, side_mat, z_top, d_max):
-    """Rolls, chute, and the edge parts; returns (fixed roll, floating roll) as (clump id, member ids)."""
+    """Rolls, chute, and the edge parts; (fixed roll, floating roll) as (clump id, member ids), and the
+    dam rings' clump id (or None)."""
     from yade import utils
 
     segments = int(p["roll_facets"])
     fixed = roll_clump(m, m.x_fixed, 0.0, m.w, roll_mat, segments)
     floating = roll_clump(m, m.x_float0, 0.0, m.w, roll_mat, segments)
-    O.bodies[fixed[0]].state.angVel = (0.0, m.omega, 0.0)
-    O.bodies[floating[0]].state.angVel = (0.0, -m.omega, 0.0)
     zf = p["feed_height_m"]
     # chute walls at the wedge's half-width at the feed height (start gap), reaching down until the floating
     # roll, opened by up to a gap of start gap + 4 rock sizes, still meets them: no slot beside the wall
@@ -143,9 +142,9 @@ def build_machine(m, p, roll_mat, side_mat, z_top, d_max):
             f.state.mass, f.state.inertia = 1.0, (1.0, 1.0, 1.0)
         # the rings turn with the fixed roll: one more kinematic clump with the same spin
         ring_clump, _ = O.bodies.appendClumped(rings)
-        O.bodies[ring_clump].state.blockedDOFs = "xyzXYZ"
-        O.bodies[ring_clump].state.angVel = (0.0, m.omega, 0.0)  # about its centroid, on the roll's axis
-    return fixed, floating
+        O.bodies[ring_clump].state.blockedDOFs = "xyzXYZ"  # turns with the fixed roll, about its centroid
+        return fixed, floating, ring_clump
+    return fixed, floating, None
 
 
 def random_positions(inside, lo, hi, radii, rng, tries=40):
@@ -278,14 +277,22 @@ def contact_forces(roll_members):
 
 
 class RollControl:
-    """Called every step before NewtonIntegrator: moves the floating roll, sums forces and torques."""
+    """Called every step before NewtonIntegrator: spins the rolls, moves the floating roll, sums forces
+    and torques.
 
-    def __init__(self, m, fixed, floating):
+    The rolls stand still for ``start_s`` while the first fill settles into a bed, then speed up
+    linearly over ``ramp_s``: rocks of the first fill nipped one by one at full speed carried the
+    whole preload alone and were shot out of the nip.
+    """
+
+    def __init__(self, m, fixed, floating, rings, start_s, ramp_s):
         from yade import utils
 
         self.utils = utils
         self.m = m
         self.fixed, self.floating = fixed, floating
+        self.spinning = [(fixed[0], 1.0), (floating[0], -1.0)] + ([(rings, 1.0)] if rings is not None else [])
+        self.start_s, self.ramp_s = start_s, ramp_s
         self.x, self.v = 0.0, 0.0
         self.on_stop = True
         self.k, self.every = 0, 10
@@ -295,9 +302,16 @@ class RollControl:
         self.n = 0
         self.sum = np.zeros(6)  # f_x floating, f_x fixed, torque fixed, torque floating, hydraulic force, on stop
 
+    def speed_fraction(self, t):
+        return min(max((t - self.start_s) / self.ramp_s, 0.0), 1.0) if self.ramp_s > 0 else float(t >= self.start_s)
+
     def __call__(self):
         u = self.utils
         m = self.m
+        if O.time < self.start_s + self.ramp_s + O.dt:
+            w = m.omega * self.speed_fraction(O.time)
+            for i, sign in self.spinning:
+                O.bodies[i].state.angVel = (0.0, sign * w, 0.0)
         f = u.sumForces(self.floating[1], (1, 0, 0))
         body = O.bodies[self.floating[0]]
         self.x = body.state.pos[0] - self.x_start
@@ -378,8 +392,8 @@ def simulate(ctx):
     zf = p["feed_height_m"]
     z_top = zf + 4 * feed.spacing
     with ctx.timer("build_s"):
-        fixed, floating = build_machine(m, p, O.materials[roll_mat], O.materials[side], z_top, feed.d_max)
-    control = RollControl(m, fixed, floating)
+        fixed, floating, rings = build_machine(m, p, O.materials[roll_mat], O.materials[side], z_top, feed.d_max)
+    control = RollControl(m, fixed, floating, rings, p["roll_start_s"], p["roll_ramp_s"])
     control.x_start = O.bodies[floating[0]].state.pos[0]
     __main__.hpgr_roll_control = control
     O.engines = [
@@ -400,7 +414,7 @@ def simulate(ctx):
         return abs(c[0]) + r < float(m.half_width(min(c[2], zf), m.s0)) - 0.0 and c[2] - r > 0
 
     with ctx.timer("build_s"):
-        feed.fill(in_wedge, (-half_chute, 0.0, 0.0), (half_chute, m.w, z_insert + feed.spacing), (0, 0, -m.u))
+        feed.fill(in_wedge, (-half_chute, 0.0, 0.0), (half_chute, m.w, z_insert + feed.spacing), (0, 0, 0))
     z_count = -feed.d_max  # through the gap (or past the ends) once the centre is a rock size below the line
     z_erase = -max(0.1, 4 * feed.d_max)
     feed_lo, feed_hi = (-half_chute, 0.0, z_insert), (half_chute, m.w, z_insert + 2 * feed.spacing)

@@ -1,0 +1,121 @@
+"""Held-out conditions (predicted at verification, never calibrated on), the report's expectation
+checks, and the lab units of HPGR data.  Orchestration only: the fault-injection scene computes
+y = x^2 and simulates nothing."""
+import os
+import subprocess
+
+import pandas as pd
+import pytest
+
+from conftest import DEM_CAL, write_study
+
+
+def holdout_study(**overrides) -> dict:
+    data = {
+        "name": "held_out", "scene": "faulty", "fidelity": "test",
+        "factors": [{"name": "x", "low": 0.5, "high": 2.0, "unit": "m"}],
+        "conditions": [{"name": "fit_here", "sleep_s": 0.0},
+                       {"name": "predict_here", "sleep_s": 0.01, "holdout": True}],
+        "responses": ["y"],
+        "plans": [{"name": "ff", "design": "full_factorial", "levels": 3}],
+        "surrogate": {"kind": "polynomial", "terms": "quadratic", "selection": None, "q2_threshold": -1e9},
+        "calibration": {"verify": ["min_f1"], "replicates": 1},
+        "executor": {"jobs": 2, "threads_per_job": 1, "timeout_s": 120, "retries": 0},
+        # the lab says y = 1.44 where the model is fitted, and 1.0 at the held-out test: the
+        # calibrated x = 1.2 predicts 1.44 there, which the held-out check must call a miss
+        "targets": [{"response": "y", "condition": "fit_here", "value": 1.44, "unit": "-",
+                     "tolerance_kind": "relative", "tolerance": 0.05},
+                    {"response": "y", "condition": "predict_here", "value": 1.0, "unit": "-",
+                     "tolerance_kind": "relative", "tolerance": 0.05}],
+    }
+    data.update(overrides)
+    return data
+
+
+def test_held_out_conditions_are_predicted_not_calibrated_on(tmp_path, fault_scenes):
+    from dem_cal import load_study
+    from dem_cal.results import results_frame
+    from dem_cal.store import Store
+
+    path = write_study(tmp_path, holdout_study())
+    env = {**os.environ, "DEM_CAL_SCENES_DIR": str(fault_scenes)}
+    out = subprocess.run([*DEM_CAL, "all", str(path)], capture_output=True, text=True, timeout=600, env=env)
+    assert out.returncode == 0, out.stdout[-2000:] + out.stderr[-2000:]
+    study = load_study(path)
+    frame = results_frame(study)
+    design = frame[~frame.plan.str.startswith("@")]
+    assert set(design.condition) == {"fit_here"} and len(design) == 3  # the design skips the held-out test
+    verification = frame[frame.plan == "@validate"]
+    assert set(verification.condition) == {"fit_here", "predict_here"}  # the verification predicts it
+    with Store(study.study_dir / "store.sqlite") as store:
+        cal, val = store.analysis("calibrate"), store.analysis("validate")
+    assert cal["picks"]["min_f1"]["natural"]["x"] == pytest.approx(1.2, abs=0.02)  # fitted on fit_here only
+    point = val["points"]["min_f1"]
+    assert point["checks"]["y@fit_here"]["congruent"] and not point["checks"]["y@fit_here"]["held_out"]
+    assert point["checks"]["y@predict_here"]["held_out"]
+    assert point["held_out_congruent"] == {"y@predict_here": False}  # 1.44 is not 1.0 +- 5 %
+    assert val["congruent"] == {"min_f1": True}  # judged on what it was calibrated on
+    html = (study.study_dir / "report" / "report.html").read_text()
+    assert "Held-out predictions</b> (min_f1): 0 of 1 congruent" in html
+    assert "Predicted against measured" in html
+
+
+def test_a_study_needs_a_condition_that_is_not_held_out(tmp_path, fault_scenes):
+    from dem_cal.errors import StudyError
+    from dem_cal.study import load_study
+
+    data = holdout_study(conditions=[{"name": "only", "sleep_s": 0.0, "holdout": True}])
+    with pytest.raises(StudyError, match="every condition is held out"):
+        load_study(write_study(tmp_path, data))
+
+
+def test_expectations_are_checked_in_the_study_file(tmp_path, fault_scenes):
+    from dem_cal.errors import StudyError
+    from dem_cal.study import load_study
+
+    good = {"expectations": [{"x": "x", "response": "y", "trend": "increasing"}]}
+    load_study(write_study(tmp_path, holdout_study(report=good)))
+    fixed = {"expectations": [{"x": "mode", "response": "y", "trend": "increasing"}]}
+    with pytest.raises(StudyError, match=r"report.expectations\[0\].x.*factor or take two or more values"):
+        load_study(write_study(tmp_path, holdout_study(report=fixed)))
+    unknown = {"expectations": [{"x": "x", "response": "z", "trend": "increasing"}]}
+    with pytest.raises(StudyError, match=r"report.expectations\[0\].response"):
+        load_study(write_study(tmp_path, holdout_study(report=unknown)))
+
+
+def test_the_hpgr_cheek_plate_study_needs_the_order_of_its_choices(tmp_path):
+    from dem_cal.errors import StudyError
+    from dem_cal.study import load_study
+    import yaml
+    from conftest import ROOT
+
+    data = yaml.safe_load((ROOT / "examples" / "hpgr_cheek_plates.yaml").read_text())
+    del data["report"]["expectations"][0]["order"]
+    with pytest.raises(StudyError, match=r"expectations\[0\].order.*\['cheek_plates', 'open'\]"):
+        load_study(write_study(tmp_path, data), study_dir=tmp_path / "s")
+
+
+def test_expectation_verdicts_from_the_level_means(tmp_path, fault_scenes):
+    from dem_cal.report import expectation_table
+    from dem_cal.study import load_study
+
+    spec = {"expectations": [{"x": "x", "response": "y", "trend": "increasing"},
+                             {"x": "x", "response": "y", "trend": "decreasing"}]}
+    study = load_study(write_study(tmp_path, holdout_study(report=spec)))
+    rows = [{"plan": "ff", "status": "ok", "x": x, "y": y} for x, y in
+            [(0.5, 1.0), (0.5, 1.2), (1.0, 2.0), (2.0, 1.9), (3.0, 5.0)]]
+    table = expectation_table(study, pd.DataFrame(rows))
+    # means 1.1, 2.0, 1.9, 5.0: up, down, up -> not at every step, but mostly (rho 0.8)
+    assert list(table.verdict) == ["mostly", "does not hold"]
+    assert table["x=0.5"].iloc[0] == pytest.approx(1.1)
+    monotone = pd.DataFrame([{"plan": "ff", "status": "ok", "x": x, "y": x * x} for x in (0.5, 1.0, 2.0)])
+    assert list(expectation_table(study, monotone).verdict) == ["holds", "does not hold"]
+
+
+@pytest.mark.parametrize("unit, value, si", [("t/h", 36.0, 10.0), ("kWh/t", 1.0, 3600.0), ("N/mm^2", 2.0, 2.0e6),
+                                             ("t/m^3", 2.5, 2500.0), ("t s/(h m^3)", 200.0, 200 / 3.6),
+                                             ("kW", 7.5, 7500.0)])
+def test_hpgr_lab_units_convert_to_si(unit, value, si):
+    from dem_cal.study import UNIT_FACTORS
+
+    assert value * UNIT_FACTORS[unit] == pytest.approx(si)
