@@ -17,7 +17,7 @@ def holdout_study(**overrides) -> dict:
         "conditions": [{"name": "fit_here", "sleep_s": 0.0},
                        {"name": "predict_here", "sleep_s": 0.01, "holdout": True}],
         "responses": ["y"],
-        "plans": [{"name": "ff", "design": "full_factorial", "levels": 3}],
+        "plans": [{"name": "ff", "design": "full_factorial", "levels": 5}],
         "surrogate": {"kind": "polynomial", "terms": "quadratic", "selection": None, "q2_threshold": -1e9},
         "calibration": {"verify": ["min_f1"], "replicates": 1},
         "executor": {"jobs": 2, "threads_per_job": 1, "timeout_s": 120, "retries": 0},
@@ -44,7 +44,7 @@ def test_held_out_conditions_are_predicted_not_calibrated_on(tmp_path, fault_sce
     study = load_study(path)
     frame = results_frame(study)
     design = frame[~frame.plan.str.startswith("@")]
-    assert set(design.condition) == {"fit_here"} and len(design) == 3  # the design skips the held-out test
+    assert set(design.condition) == {"fit_here"} and len(design) == 5  # the design skips the held-out test
     verification = frame[frame.plan == "@validate"]
     assert set(verification.condition) == {"fit_here", "predict_here"}  # the verification predicts it
     with Store(study.study_dir / "store.sqlite") as store:
