@@ -7,8 +7,10 @@ of the `hpgr` scene at the UBC pilot machine's settings (D 0.75 m, b 0.22 m, 0.7
 9 mm, 330 kN).  Prints per level: rocks and spheres at the end, steps, simulated time, the wall
 time of the stepping and per simulated second, the time to a steady gap (simulated and the wall
 time it costs) and the steady gap, mass flow and plug-flow difference, so a level's cost sits
-beside what it gives.
+beside what it gives; and the YADE runs' CPU time (the cost on a loaded machine, where wall
+times stretch).
 """
+import resource
 import sys
 import tempfile
 import time
@@ -30,6 +32,8 @@ def main(levels: list[str]) -> None:
     work = Path(tempfile.mkdtemp(prefix="dem-cal-bench-hpgr-"))
     with ThreadPoolExecutor(2) as pool:
         results = dict(zip(levels, pool.map(lambda lv: one(lv, work), levels)))
+    cpu = resource.getrusage(resource.RUSAGE_CHILDREN)
+    print("CPU time of the YADE runs (all levels together): %.1f s user + %.1f s system" % (cpu.ru_utime, cpu.ru_stime))
     print("%-8s %7s %7s %9s %7s %10s %10s %10s %10s %9s %9s %8s" % (
         "level", "status", "rocks", "steps", "t_sim", "stepping_s", "wall/s_sim", "t_steady", "wall_to_st",
         "gap_mm", "kg/s", "plug"))

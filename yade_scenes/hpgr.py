@@ -166,7 +166,11 @@ def random_positions(inside, lo, hi, radii, rng, tries=40):
 
 
 class Feed:
-    """Rocks of the template with sizes from the feed distribution, in layers; some become meta-particles."""
+    """Rocks of the template with sizes from the feed distribution, placed at random; some become meta-particles.
+
+    A meta-particle is one rock (keyed by its first sphere) whose position is its spheres' mean,
+    so its fragments are counted and erased together.
+    """
 
     def __init__(self, p, template, mat, rng, meta=None):
         self.p, self.template, self.mat, self.rng, self.meta = p, template, mat, rng, meta
@@ -411,7 +415,7 @@ def simulate(ctx):
     z_insert = zf + feed.spacing / 2
 
     def in_wedge(c, r):
-        return abs(c[0]) + r < float(m.half_width(min(c[2], zf), m.s0)) - 0.0 and c[2] - r > 0
+        return abs(c[0]) + r < float(m.half_width(min(c[2], zf), m.s0)) and c[2] - r > 0
 
     with ctx.timer("build_s"):
         feed.fill(in_wedge, (-half_chute, 0.0, 0.0), (half_chute, m.w, z_insert + feed.spacing), (0, 0, 0))
@@ -454,7 +458,7 @@ def simulate(ctx):
             for k in np.flatnonzero(pos[:, 2] < z_erase) if len(pos) else []:
                 counted.discard(ids[k])
                 feed.erase(ids[k])
-            # choke feeding: a new layer whenever the bed surface is below the feed height
+            # choke feeding: a new batch above the bed whenever its surface is below the feed height
             top = float(pos[pos[:, 2] > 0, 2].max()) if len(pos) and np.any(pos[:, 2] > 0) else 0.0
             if top < zf:
                 feed.fill(lambda c, r: True, feed_lo, feed_hi, (0, 0, -m.u))
