@@ -1,6 +1,7 @@
 """HPGR: wall time per simulated second at each fidelity level, and how long a slice takes to a steady gap.
 
-Run from the project root:  .venv/bin/python bench/hpgr_fidelity.py [LEVEL ...]   (default: test default)
+Run from the project root:  .venv/bin/python bench/hpgr_fidelity.py [LEVEL ...] [NAME=VALUE ...]
+(default: test default; NAME=VALUE sets a scene parameter for every level, e.g. max_time_s=0.3)
 
 The levels run side by side, one per core (two cores: two levels at once), each as a real YADE run
 of the `hpgr` scene at the UBC pilot machine's settings (D 0.75 m, b 0.22 m, 0.75 m/s, static gap
@@ -21,17 +22,17 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from dem_cal.trying import try_scene  # noqa: E402
 
 
-def one(level: str, work: Path) -> dict:
+def one(level: str, work: Path, sets: dict) -> dict:
     t0 = time.perf_counter()
-    out = try_scene("hpgr", {}, level, 1, work / level, 7200)
+    out = try_scene("hpgr", sets, level, 1, work / level, 7200)
     out["bench_wall_s"] = time.perf_counter() - t0
     return out
 
 
-def main(levels: list[str]) -> None:
+def main(levels: list[str], sets: dict) -> None:
     work = Path(tempfile.mkdtemp(prefix="dem-cal-bench-hpgr-"))
     with ThreadPoolExecutor(2) as pool:
-        results = dict(zip(levels, pool.map(lambda lv: one(lv, work), levels)))
+        results = dict(zip(levels, pool.map(lambda lv: one(lv, work, sets), levels)))
     cpu = resource.getrusage(resource.RUSAGE_CHILDREN)
     print("CPU time of the YADE runs (all levels together): %.1f s user + %.1f s system" % (cpu.ru_utime, cpu.ru_stime))
     print("%-8s %7s %7s %9s %7s %10s %10s %10s %10s %9s %9s %8s" % (
@@ -50,4 +51,6 @@ def main(levels: list[str]) -> None:
 
 
 if __name__ == "__main__":
-    main(sys.argv[1:] or ["test", "default"])
+    args = sys.argv[1:]
+    sets = dict(a.split("=", 1) for a in args if "=" in a)  # e.g. max_time_s=0.3 to time a shorter run
+    main([a for a in args if "=" not in a] or ["test", "default"], {k: float(v) for k, v in sets.items()})

@@ -1,5 +1,5 @@
 # HPGR edges: cheek plates against open roll ends on the whole width of a narrow machine
-# (D 0.75 m, b 0.08 m, so that the edges are a large part of it and the run stays short).
+# (D 0.75 m, b 0.06 m, so that the edges are a large part of it and the run stays short).
 # Expectations: without cheek plates material bypasses the rolls at the edges, and the pressure
 # at the edges falls relative to the centre (the edge effect); the report says whether they hold.
 #   dem-cal all examples/hpgr_cheek_plates.yaml
@@ -9,7 +9,7 @@ scene: hpgr
 fidelity: test
 
 fixed:
-  roll_width_m: 0.08
+  roll_width_m: 0.06
   map_width_bins: 10
 
 factors:

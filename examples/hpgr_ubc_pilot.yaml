@@ -37,7 +37,7 @@ responses: [working_gap_m, specific_throughput_kg_m3, specific_energy_J_kg, mass
             flake_density_kg_m3, plug_flow_difference, pressing_force_N, power_W, peak_pressure_Pa]
 
 plans:
-  - {name: levels, design: full_factorial, levels: 5}
+  - {name: levels, design: full_factorial, levels: 4}
 
 seed: 11
 executor: {kind: local, jobs: 2, threads_per_job: 1, timeout_s: 3600, retries: 0}

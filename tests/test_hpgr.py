@@ -122,14 +122,28 @@ def test_wedge_between_the_rolls():
 
 
 @pytest.fixture(scope="module")
-def short_run(tmp_path_factory):
+def short_runs(tmp_path_factory):
+    """Two short test-fidelity runs side by side: clumps only, and with 30 % bonded meta-particles."""
+    from concurrent.futures import ThreadPoolExecutor
+
     from dem_cal.trying import try_scene
 
     work = tmp_path_factory.mktemp("hpgr")
-    return try_scene("hpgr", {"max_time_s": 0.16, "steady_start_s": 0.1}, "test", 2, work, 900)
+    runs = {"clumps": {"max_time_s": 0.16, "steady_start_s": 0.1},
+            "breakable": {"max_time_s": 0.16, "steady_start_s": 0.1, "breakable_fraction": 0.3,
+                          "fraction_radius_m": 0.0025}}
+    with ThreadPoolExecutor(2) as pool:
+        futures = {k: pool.submit(try_scene, "hpgr", v, "test", 2, work, 1200) for k, v in runs.items()}
+        return {k: f.result() for k, f in futures.items()}
+
+
+@pytest.fixture(scope="module")
+def short_run(short_runs):
+    return short_runs["clumps"]
 
 
 @requires_yade
+@pytest.mark.yade
 def test_a_short_run_opens_the_floating_roll_and_passes_material(short_run):
     out = short_run
     assert out["status"] == "ok", out.get("reason")
@@ -141,6 +155,7 @@ def test_a_short_run_opens_the_floating_roll_and_passes_material(short_run):
                 "peak_pressure_Pa", "plug_flow_mass_flow_kg_s"):
         assert math.isfinite(r[key]), key
     assert r["power_W"] > 0 and r["pressing_force_N"] > 0
+    assert r["ejected_mass_fraction"] < 0.05  # rocks shot out of the nip stay a small share of the feed
     # the bed's force on the floating roll is in the preload's range (330 kN + spring), not absurd
     assert 0.3 * 3.3e5 < r["pressing_force_N"] < 3 * 3.3e5
     series = pd.read_csv(f"{out['run_dir']}/series.csv")
@@ -152,6 +167,7 @@ def test_a_short_run_opens_the_floating_roll_and_passes_material(short_run):
 
 
 @requires_yade
+@pytest.mark.yade
 def test_the_pressure_map_of_a_real_run_adds_up_to_the_roll_force(short_run):
     import json
 
@@ -166,3 +182,15 @@ def test_the_pressure_map_of_a_real_run_adds_up_to_the_roll_force(short_run):
     profile = series[(series.series == "angle_profile") & (series.roll == 1)]
     peak = profile.angle_rad[profile.normal_stress_Pa.idxmax()]
     assert -0.05 < peak < 0.4  # the pressure peaks just above the neutral line
+
+
+@requires_yade
+@pytest.mark.yade
+def test_breakable_rocks_break_in_the_nip(short_runs):
+    out = short_runs["breakable"]
+    assert out["status"] == "ok", out.get("reason")
+    r = out["responses"]
+    assert r["working_gap_m"] > 0.009 and r["mass_flow_kg_s"] > 0
+    # meta-particles that went through the gap lost some of their bonds; the clumps-only run has none
+    assert 0 < r["broken_bond_fraction"] < 1
+    assert short_runs["clumps"]["responses"]["broken_bond_fraction"] is None

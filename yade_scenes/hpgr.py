@@ -179,6 +179,7 @@ class Feed:
         self.d_max = p["size_m"] * (1 + p["size_spread"])
         self.spacing = 1.02 * self.extent * self.d_max  # room for the largest rock in any orientation
         self.rocks = {}  # body id -> (mass kg, member ids)
+        self.fed_mass = 0.0
         self.meta_bonds = {}  # first sphere id of a meta-particle -> (sphere ids, bonds)
 
     def fill(self, inside, lo, hi, velocity):
@@ -195,6 +196,7 @@ class Feed:
     def add(self, centres, sizes, velocity):
         p = self.p
         ids, members = clump_templates.add_clumps(self.template, sizes, centres, self.rng, self.mat, velocity)
+        self.fed_mass += sum(O.bodies[i].state.mass for i in ids)
         hosts = []
         for i, ms in zip(ids, members):
             if self.meta is not None and self.rng.uniform() < p["breakable_fraction"]:
@@ -211,17 +213,15 @@ class Feed:
                 self.meta_bonds[cluster[0]] = (cluster, len(bonds))
 
     def positions(self):
-        """(ids, n x 3 centres) of the rocks: clump centres, meta-particles' mass centres."""
+        """(ids, n x 3 centres, n speeds) of the rocks: clump centres, meta-particles' sphere means."""
         ids = list(self.rocks)
         pos = np.empty((len(ids), 3))
+        speed = np.empty(len(ids))
         for k, i in enumerate(ids):
-            if i in self.meta_bonds:
-                ms = self.meta_bonds[i][0]
-                pos[k] = np.mean([[O.bodies[j].state.pos[a] for a in range(3)] for j in ms if O.bodies[j]], axis=0)
-            else:
-                s = O.bodies[i].state.pos
-                pos[k] = (s[0], s[1], s[2])
-        return ids, pos
+            bodies = [O.bodies[j] for j in self.meta_bonds[i][0]] if i in self.meta_bonds else [O.bodies[i]]
+            pos[k] = np.mean([[b.state.pos[a] for a in range(3)] for b in bodies], axis=0)
+            speed[k] = max(b.state.vel.norm() for b in bodies)
+        return ids, pos, speed
 
     def erase(self, i):
         _, ms = self.rocks.pop(i)
@@ -424,7 +424,8 @@ def simulate(ctx):
     feed_lo, feed_hi = (-half_chute, 0.0, z_insert), (half_chute, m.w, z_insert + 2 * feed.spacing)
 
     sample_steps = max(1, int(round(p["sample_interval_s"] / O.dt)))
-    passed_mass = bypass_mass = 0.0
+    passed_mass = bypass_mass = ejected_mass = 0.0
+    ejected_count = 0
     passed_bonds = [0, 0]  # bonds made, bonds still intact, in meta-particles that went through
     roll_rows, passed_rows = [], []
     maps = [hpgr_machine.PressureMap(m.R, m.w, p["map_angle_bin_rad"], int(p["map_width_bins"])) for _ in range(2)]
@@ -438,9 +439,24 @@ def simulate(ctx):
             scene_kit.advance(sample_steps)
             means = control.means()
             gap = m.s0 + control.x
-            ids, pos = feed.positions()
-            if len(pos) and not np.all(np.isfinite(pos)):
-                raise SceneFailure("exploded", "a rock has a non-finite position at step %d" % O.iter)
+            ids, pos, speed = feed.positions()
+            if len(pos) and not (np.all(np.isfinite(pos)) and np.all(np.isfinite(speed))):
+                raise SceneFailure("exploded", "a rock has a non-finite position or velocity at step %d" % O.iter)
+            # rocks that do not break jam in the nip, carry the roll force alone and, when they slip, are
+            # shot out: counted and removed (the run fails only if that becomes a real share of the flow)
+            for k in np.flatnonzero(speed > p["eject_speed_m_s"]):
+                ejected_mass += feed.rocks[ids[k]][0]
+                ejected_count += 1
+                counted.discard(ids[k])
+                feed.erase(ids[k])
+            if ejected_mass > p["max_ejected_fraction"] * feed.fed_mass:
+                raise SceneFailure("exploded", "%d rocks (%.3g kg) were shot out faster than %g m/s, more than %g of the "
+                                   "mass fed, by t = %.3f s" % (ejected_count, ejected_mass,
+                                                                           p["eject_speed_m_s"], p["max_ejected_fraction"],
+                                                                           O.time))
+            if ejected_count:
+                keep = np.array([i in feed.rocks for i in ids], dtype=bool)
+                ids, pos = [i for i, kept in zip(ids, keep) if kept], pos[keep]
             for k in np.flatnonzero(pos[:, 2] < z_count) if len(pos) else []:
                 i = ids[k]
                 if i in counted:
@@ -479,8 +495,11 @@ def simulate(ctx):
             if gap > m.s0 + 6 * feed.d_max:
                 raise SceneFailure("exploded", "the floating roll opened to a gap of %.4g m at t = %.3f s: the preload "
                                    "cannot hold the bed (raise preload_force_N or spring_stiffness_N_m)" % (gap, O.time))
-    return respond(ctx, p, m, np.array(roll_rows), np.array(passed_rows), maps, map_force_check, flake_samples,
-                   passed_bonds, feed)
+    out = respond(ctx, p, m, np.array(roll_rows), np.array(passed_rows), maps, map_force_check, flake_samples,
+                  passed_bonds, feed)
+    out["responses"]["ejected_rocks"] = float(ejected_count)
+    out["responses"]["ejected_mass_fraction"] = ejected_mass / feed.fed_mass
+    return out
 
 
 def respond(ctx, p, m, roll, passed, maps, map_force_check, flake_samples, passed_bonds, feed):

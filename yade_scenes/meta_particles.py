@@ -266,7 +266,7 @@ class Bonder:
         found = {}
         for i in owner:  # only the new bodies' interactions: the scene may hold many more
             for inter in O.interactions.withBody(i):
-                if inter.isReal and inter.phys.isCohesive:
+                if inter.isReal and getattr(inter.phys, "isCohesive", False):  # other laws (Mindlin) have none
                     a, b = inter.id1, inter.id2
                     if owner.get(a, -1) != owner.get(b, -2):
                         raise RuntimeError("bond %d-%d joins two meta-particles" % (a, b))
@@ -342,7 +342,7 @@ def intact_bonds(ids):
     O = scene_kit.O
     wanted = set(ids)
     return [(i.id1, i.id2) for i in O.interactions
-            if i.isReal and i.phys.isCohesive and i.id1 in wanted and i.id2 in wanted]
+            if i.isReal and getattr(i.phys, "isCohesive", False) and i.id1 in wanted and i.id2 in wanted]
 
 
 def components(n, edges):
