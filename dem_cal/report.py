@@ -193,9 +193,8 @@ def _predicted_measured(fig_set: _Figures, val: dict) -> None:
                 "(bars: lab +- Delta)")
 
 
-def _curves(fig_set: _Figures, study: Study, frame: pd.DataFrame) -> None:
-    """The series the scene declares as plots (``plots`` in its JSON), for every verification run."""
-    rows = frame[(frame.plan == VALIDATE_PLAN) & (frame.status == "ok")]
+def _curves(fig_set: _Figures, study: Study, rows: pd.DataFrame, caption: str) -> None:
+    """The series the scene declares as plots (``plots`` in its JSON), one line (per group) per run."""
     plots = study.scene.plots
     if rows.empty or not plots:
         return
@@ -224,9 +223,32 @@ def _curves(fig_set: _Figures, study: Study, frame: pd.DataFrame) -> None:
         for ax in axes[0]:
             ax.legend(fontsize=6)
             ax.tick_params(labelsize=7)
-        fig_set.add(fig, "verification_curves", "Series of the verification runs")
+        fig_set.add(fig, "curves", caption)
     else:
         plt.close(fig)
+
+
+def _maps(fig_set: _Figures, study: Study, row: pd.Series) -> None:
+    """The scene's declared heat maps (``maps`` in its JSON) of one run, a panel per group value."""
+    path = run_dir_of(study, row.run_id) / "series.csv"
+    if not study.scene.maps or not path.exists():
+        return
+    s = pd.read_csv(path)
+    for name, (x, y, value, *group) in study.scene.maps.items():
+        part = s[s.series == name]
+        if part.empty:
+            continue
+        pieces = list(part.groupby(group[0])) if group else [(name, part)]
+        fig, axes = plt.subplots(1, len(pieces), figsize=(4.2 * len(pieces), 3.2), squeeze=False)
+        for ax, (key, piece) in zip(axes[0], pieces):
+            grid = piece.pivot_table(index=y, columns=x, values=value)
+            mesh = ax.pcolormesh(grid.columns, grid.index, grid.to_numpy(), shading="nearest")
+            fig.colorbar(mesh, ax=ax).ax.tick_params(labelsize=6)
+            ax.set_xlabel(x, fontsize=8)
+            ax.set_ylabel(y, fontsize=8)
+            ax.set_title(f"{value}, {group[0]} {key}" if group else value, fontsize=8)
+            ax.tick_params(labelsize=7)
+        fig_set.add(fig, f"map_{name}", f"{name} of run {row.run_id} ({row.point_kind}, {row.condition})")
 
 
 BEVERLOO_PUBLISHED = "C = 0.55-0.65, k = 1-2 for spheres through circular orifices (secondary quotations)"
@@ -359,6 +381,7 @@ def expectation_table(study: Study, frame: pd.DataFrame) -> pd.DataFrame:
 
 
 def _expectations(fig_set: _Figures, study: Study, frame: pd.DataFrame) -> list[str]:
+    """The expectation table and its figure, then the design runs' series and the first run's maps."""
     table = expectation_table(study, frame)
     specs = study.raw["report"]["expectations"]
     fig, axes = plt.subplots(1, len(specs), figsize=(3.4 * len(specs), 3.0), squeeze=False)
@@ -378,6 +401,9 @@ def _expectations(fig_set: _Figures, study: Study, frame: pd.DataFrame) -> list[
         ax.set_title(f"{spec['trend']}: {row['verdict']}", fontsize=8)
         ax.tick_params(labelsize=7)
     fig_set.add(fig, "expectations", "Face-validity expectations: each response against the swept parameter")
+    if len(ok):
+        _curves(fig_set, study, ok, "Series of the design runs")
+        _maps(fig_set, study, ok.iloc[0])
     return fig_set.take() + [_table(table)]
 
 
@@ -452,7 +478,10 @@ def report(study: Study) -> Path:
     if val:
         _verification(figs, val)
         _predicted_measured(figs, val)
-        _curves(figs, study, frame)
+        checked = frame[(frame.plan == VALIDATE_PLAN) & (frame.status == "ok")]
+        _curves(figs, study, checked, "Series of the verification runs")
+        if len(checked):
+            _maps(figs, study, checked.iloc[0])
         sections += figs.take()
         rows = [{"pick": pick, "response": key, "lab": c["y_ref"], "Delta": c["delta"], "YADE mean": c["y_sim_mean"],
                  "surrogate": c["predicted"], "eps": c["eps"], "congruent": c["congruent"],

@@ -10,7 +10,7 @@ import hashlib
 import json
 import os
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from dem_cal.errors import StudyError
@@ -88,7 +88,8 @@ class SceneDeclaration:
     responses: dict[str, dict]
     series: dict[str, list[str]]
     fidelity: dict[str, dict]
-    plots: dict[str, list[str]]  # series name -> [x column, y column] the report draws
+    plots: dict[str, list[str]]  # series name -> [x column, y column(, group column)] the report draws
+    maps: dict[str, list[str]] = field(default_factory=dict)  # series -> [x, y, value(, group)] drawn as heat maps
 
     def file_digests(self, params: dict) -> dict[str, str]:
         """SHA-256 of the files that "file" parameters name, so that editing one changes the run ids."""
@@ -154,4 +155,5 @@ def load_scene(name: str, folder: Path | None = None, source: str = "scene") -> 
         if unknown:
             raise ValueError(f"{decl_path}: fidelity {level!r} sets unknown parameters {sorted(unknown)}")
     return SceneDeclaration(name, raw.get("summary", ""), folder / f"{name}.py", params,
-                            raw.get("responses", {}), raw.get("series", {}), fidelity, raw.get("plots", {}))
+                            raw.get("responses", {}), raw.get("series", {}), fidelity, raw.get("plots", {}),
+                            raw.get("maps", {}))

@@ -119,3 +119,23 @@ def test_hpgr_lab_units_convert_to_si(unit, value, si):
     from dem_cal.study import UNIT_FACTORS
 
     assert value * UNIT_FACTORS[unit] == pytest.approx(si)
+
+
+def test_declared_heat_maps_are_drawn_one_panel_per_group(tmp_path, fault_scenes):
+    import dataclasses
+
+    from dem_cal.report import _Figures, _maps
+    from dem_cal.study import load_study
+
+    study = load_study(write_study(tmp_path, holdout_study()))
+    study.scene = dataclasses.replace(study.scene, maps={"pmap": ["angle_rad", "y_m", "normal_stress_Pa", "roll"]})
+    run = study.study_dir / "runs" / "r1"
+    run.mkdir(parents=True)
+    lines = ["series,roll,angle_rad,y_m,normal_stress_Pa"]
+    lines += [f"pmap,{k},{a},{y},{k * 10 + a + y}" for k in (0, 1) for a in (0.0, 0.1, 0.2) for y in (0.01, 0.03)]
+    (run / "series.csv").write_text("\n".join(lines) + "\n")
+    figs = _Figures(tmp_path / "figs")
+    _maps(figs, study, pd.Series({"run_id": "r1", "point_kind": "factorial", "condition": "fit_here"}))
+    html = figs.take()
+    assert len(html) == 1 and "pmap of run r1" in html[0]
+    assert (tmp_path / "figs" / "map_pmap.png").stat().st_size > 1000
