@@ -1,0 +1,89 @@
+"""Cone crusher chamber geometry (no YADE): the profile reader and the nutating mantle's gaps."""
+import math
+import sys
+
+import numpy as np
+import pytest
+
+from conftest import SCENES
+
+sys.path.insert(0, str(SCENES))
+import crusher_chamber as cc  # noqa: E402
+
+CHAMBERS = SCENES / "chambers"
+
+
+def test_the_shipped_profiles_read_back(tmp_path):
+    mantle = cc.read_profile(CHAMBERS / "lab_mantle.csv")
+    assert mantle.shape == (3, 2) and mantle[0, 1] == 0.0 and mantle[0, 0] == pytest.approx(0.1)
+    for name in ("new", "worn", "worn_compensated"):
+        concave = cc.read_profile(CHAMBERS / f"lab_concave_{name}.csv")
+        assert np.all(np.diff(concave[:, 1]) > 0)
+    # millimetres are read as such, a file listed top-down is sorted
+    path = tmp_path / "mm.csv"
+    path.write_text("# a comment\nr_mm,z_mm\n40,120\n100,0\n")
+    assert cc.read_profile(path) == pytest.approx(np.array([[0.1, 0.0], [0.04, 0.12]]))
+
+
+@pytest.mark.parametrize("text, words", [
+    ("", "no header and no points"),
+    ("r,z\n1,2\n3,4\n", "header must be 'r_m,z_m' or 'r_mm,z_mm'"),
+    ("r_m,z_m\n0.1,0.0\n", "at least two points"),
+    ("r_m,z_m\n0.1,0.0\n0.08,abc\n", "line 3: not numbers"),
+    ("r_m,z_m\n0.1,0.0\n0.08\n", "line 3: two values expected"),
+    ("r_m,z_m\n0.1,0.0\n-0.08,0.1\n", "line 3: a radius cannot be negative"),
+    ("r_m,z_m\n0.1,0.0\n0.08,0.1\n0.07,0.05\n", "z must increase (or decrease) strictly"),
+    ("r_m,z_m\n0.1,0.0\nnan,0.1\n", "values must be finite"),
+])
+def test_malformed_profiles_get_clear_errors(tmp_path, text, words):
+    path = tmp_path / "bad.csv"
+    path.write_text(text)
+    with pytest.raises(cc.ProfileError) as err:
+        cc.read_profile(path)
+    assert words in str(err.value) and "bad.csv" in str(err.value)
+
+
+def test_a_missing_profile_says_so(tmp_path):
+    with pytest.raises(cc.ProfileError, match="cannot be read"):
+        cc.read_profile(tmp_path / "nothing.csv")
+
+
+@pytest.fixture(scope="module")
+def chamber():
+    mantle = cc.read_profile(CHAMBERS / "lab_mantle.csv")
+    concave = cc.read_profile(CHAMBERS / "lab_concave_new.csv")
+    pivot, throw = 0.6, 0.006
+    gamma = cc.nutation_for_throw(mantle, concave, pivot, throw)
+    return mantle, concave, pivot, throw, gamma
+
+
+def test_gaps_at_the_close_and_open_side_over_a_cycle(chamber):
+    mantle, concave, pivot, throw, gamma = chamber
+    assert gamma == pytest.approx(math.atan(throw / (2 * pivot)), rel=0.1)  # ~ throw / (2 x pivot height)
+    css = cc.gap_at(mantle, concave, pivot, gamma, 0.0, 0.0)
+    phases = np.linspace(0, 2 * math.pi, 8, endpoint=False)
+    # wherever the close side is, the gap there is the CSS and opposite it CSS + throw
+    for phase in phases:
+        assert cc.gap_at(mantle, concave, pivot, gamma, phase, phase) == pytest.approx(css, abs=2e-5)
+        assert cc.gap_at(mantle, concave, pivot, gamma, phase, phase + math.pi) == pytest.approx(css + throw, abs=2e-5)
+    # seen from one place, the gap opens and closes once per eccentric revolution
+    seen = np.array([cc.gap_at(mantle, concave, pivot, gamma, phase, 0.0) for phase in np.linspace(0, math.pi, 7)])
+    assert np.all(np.diff(seen) > 0) and seen[0] == pytest.approx(css, abs=2e-5)
+    assert seen[-1] == pytest.approx(css + throw, abs=2e-5)
+
+
+def test_raising_the_mantle_sets_the_css(chamber):
+    mantle, concave, pivot, throw, gamma = chamber
+    lift = cc.mantle_lift_for_css(mantle, concave, pivot, gamma, 0.008)
+    assert lift > 0  # a smaller CSS: the mantle goes up into the narrowing chamber
+    assert cc.gap_at(mantle + (0.0, lift), concave, pivot, gamma, 0.0, 0.0) == pytest.approx(0.008, abs=2e-5)
+    with pytest.raises(ValueError, match="no mantle height"):
+        cc.mantle_lift_for_css(mantle, concave, pivot, gamma, 0.2)
+
+
+def test_wear_opens_the_css_and_the_compensated_liner_restores_it(chamber):
+    mantle, concave, pivot, throw, gamma = chamber
+    css = {name: cc.gap_at(mantle, cc.read_profile(CHAMBERS / f"lab_concave_{name}.csv"), pivot, gamma, 0.0, 0.0)
+           for name in ("new", "worn", "worn_compensated")}
+    assert css["worn"] > css["new"] + 0.001
+    assert css["worn_compensated"] == pytest.approx(css["new"], abs=5e-5)
