@@ -118,6 +118,7 @@ def build_machine(m, p, roll_mat, side_mat, z_top, d_max):
     chute = []
     for x in (-xw, xw):
         chute += quad((x, y0, z_low), (x, y1, z_low), (x, y1, z_top), (x, y0, z_top), roll_mat)
+    O.bodies.append(utils.wall(z_top, axis=2, material=side_mat))  # the chute's lid
     if m.edges == "slice":
         O.bodies.append(utils.wall(0.0, axis=1, material=side_mat))
         O.bodies.append(utils.wall(m.w, axis=1, material=side_mat))
@@ -425,7 +426,7 @@ def simulate(ctx):
 
     sample_steps = max(1, int(round(p["sample_interval_s"] / O.dt)))
     passed_mass = bypass_mass = ejected_mass = 0.0
-    ejected_count = 0
+    ejected, ejections = set(), []
     passed_bonds = [0, 0]  # bonds made, bonds still intact, in meta-particles that went through
     roll_rows, passed_rows = [], []
     maps = [hpgr_machine.PressureMap(m.R, m.w, p["map_angle_bin_rad"], int(p["map_width_bins"])) for _ in range(2)]
@@ -443,20 +444,12 @@ def simulate(ctx):
             if len(pos) and not (np.all(np.isfinite(pos)) and np.all(np.isfinite(speed))):
                 raise SceneFailure("exploded", "a rock has a non-finite position or velocity at step %d" % O.iter)
             # rocks that do not break jam in the nip, carry the roll force alone and, when they slip, are
-            # shot out: counted and removed (the run fails only if that becomes a real share of the flow)
+            # shot out (the lid sends those going up back into the chute): counted once each
             for k in np.flatnonzero(speed > p["eject_speed_m_s"]):
-                ejected_mass += feed.rocks[ids[k]][0]
-                ejected_count += 1
-                counted.discard(ids[k])
-                feed.erase(ids[k])
-            if ejected_mass > p["max_ejected_fraction"] * feed.fed_mass:
-                raise SceneFailure("exploded", "%d rocks (%.3g kg) were shot out faster than %g m/s, more than %g of the "
-                                   "mass fed, by t = %.3f s" % (ejected_count, ejected_mass,
-                                                                           p["eject_speed_m_s"], p["max_ejected_fraction"],
-                                                                           O.time))
-            if ejected_count:
-                keep = np.array([i in feed.rocks for i in ids], dtype=bool)
-                ids, pos = [i for i, kept in zip(ids, keep) if kept], pos[keep]
+                if ids[k] not in ejected:
+                    ejected.add(ids[k])
+                    ejected_mass += feed.rocks[ids[k]][0]
+                    ejections.append((round(O.time, 4), round(float(speed[k]), 2), np.round(pos[k], 4).tolist()))
             for k in np.flatnonzero(pos[:, 2] < z_count) if len(pos) else []:
                 i = ids[k]
                 if i in counted:
@@ -497,8 +490,9 @@ def simulate(ctx):
                                    "cannot hold the bed (raise preload_force_N or spring_stiffness_N_m)" % (gap, O.time))
     out = respond(ctx, p, m, np.array(roll_rows), np.array(passed_rows), maps, map_force_check, flake_samples,
                   passed_bonds, feed)
-    out["responses"]["ejected_rocks"] = float(ejected_count)
+    out["responses"]["ejected_rocks"] = float(len(ejected))
     out["responses"]["ejected_mass_fraction"] = ejected_mass / feed.fed_mass
+    out["diagnostics"]["ejections"] = ejections[:50]
     return out
 
 
