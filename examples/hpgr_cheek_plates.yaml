@@ -11,6 +11,8 @@ fidelity: test
 fixed:
   roll_width_m: 0.06
   map_width_bins: 10
+  max_time_s: 0.4
+  steady_start_s: 0.2
 
 factors:
   - {name: friction_pw, low: 0.6, high: 0.8, unit: "-"}

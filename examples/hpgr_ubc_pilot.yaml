@@ -5,7 +5,7 @@
 # verification); the report shows predicted against measured gap, specific throughput constant
 # and net specific energy.  Preload = the set pressing force, with a soft accumulator spring
 # (2e6 N/m adds ~20 kN over a 10 mm opening).  Test fidelity (a 40 mm centre slice of 15 mm
-# two-sphere rocks that do not break) run for 0.8 s, steady window from 0.45 s: at 0.5 s the gap
+# two-sphere rocks that do not break) run for 0.7 s, steady window from 0.4 s: at 0.5 s the gap
 # was still opening in the stiffness sweep.
 #   dem-cal all examples/hpgr_ubc_pilot.yaml
 name: hpgr_ubc_pilot
@@ -21,8 +21,8 @@ fixed:
   spring_stiffness_N_m: 2.0e+6
   density_kg_m3: 2800        # copper ore solids
   size_m: 0.015              # feed F50 15.3 mm
-  max_time_s: 0.8
-  steady_start_s: 0.45
+  max_time_s: 0.7
+  steady_start_s: 0.4
 
 conditions:
   - {name: CO1, preload_force_N: 8.25e+5}
