@@ -76,7 +76,9 @@ def plan_cmd(st: study_mod.Study) -> None:
         info = res.info[name]
         extra = {k: info[k] for k in ("resolution", "alpha", "defining_relation", "centered_discrepancy") if k in info}
         click.echo(f"plan {name}: {n} design points {json.dumps(extra) if extra else ''}")
-    click.echo(f"{res.jobs} jobs ({len(st.conditions)} conditions x {st.replicates} replicates), "
+    held = len(st.conditions) - len(st.design_conditions)
+    click.echo(f"{res.jobs} jobs ({len(st.design_conditions)} conditions x {st.replicates} replicates"
+               f"{f'; {held} held out for the verification' if held else ''}), "
                f"{res.runs} distinct runs; store: {st.study_dir / 'store.sqlite'}")
 
 
