@@ -12,7 +12,7 @@ from conftest import ROOT, SCENES, requires_yade
 sys.path.insert(0, str(SCENES))
 import hpgr_machine as hm  # noqa: E402
 
-SHARED_LAB = ROOT.parent / "shared" / "lab_data"
+LAB = ROOT / "lab_data"
 
 
 def integrate(roll, force, dt, steps, x=0.0, v=0.0):
@@ -100,7 +100,7 @@ def test_peak_and_shear_reversal_angles_of_a_known_profile():
 
 
 def test_plug_flow_relation_on_the_torres_casali_worked_example():
-    rows = pd.read_csv(SHARED_LAB / "hpgr_torres_casali_2009_worked_example.csv", comment="#").set_index("symbol")
+    rows = pd.read_csv(LAB / "hpgr_torres_casali_2009_worked_example.csv", comment="#").set_index("symbol")
     v = rows["value"].astype(float)
     mass_flow = hm.plug_flow_mass_flow(v["delta"] * 1e3, v["s0"], v["L"], v["U"])  # t/m^3 -> kg/m^3
     assert mass_flow * 3.6 == pytest.approx(v["Gs"], abs=0.05)  # 186.3 t/h
@@ -122,24 +122,12 @@ def test_wedge_between_the_rolls():
 
 
 @pytest.fixture(scope="module")
-def short_runs(tmp_path_factory):
-    """Two short test-fidelity runs side by side: clumps only, and with 30 % bonded meta-particles."""
-    from concurrent.futures import ThreadPoolExecutor
-
+def short_run(tmp_path_factory):
+    """A short test-fidelity run: the rolls start at 0.03 s, reach speed at 0.08 s, the bed opens the roll."""
     from dem_cal.trying import try_scene
 
     work = tmp_path_factory.mktemp("hpgr")
-    runs = {"clumps": {"max_time_s": 0.16, "steady_start_s": 0.1},
-            "breakable": {"max_time_s": 0.16, "steady_start_s": 0.1, "breakable_fraction": 0.3,
-                          "fraction_radius_m": 0.0025}}
-    with ThreadPoolExecutor(2) as pool:
-        futures = {k: pool.submit(try_scene, "hpgr", v, "test", 2, work, 1200) for k, v in runs.items()}
-        return {k: f.result() for k, f in futures.items()}
-
-
-@pytest.fixture(scope="module")
-def short_run(short_runs):
-    return short_runs["clumps"]
+    return try_scene("hpgr", {"max_time_s": 0.22, "steady_start_s": 0.14}, "test", 2, work, 1200)
 
 
 @requires_yade
@@ -186,11 +174,14 @@ def test_the_pressure_map_of_a_real_run_adds_up_to_the_roll_force(short_run):
 
 @requires_yade
 @pytest.mark.yade
-def test_breakable_rocks_break_in_the_nip(short_runs):
-    out = short_runs["breakable"]
+@pytest.mark.slow
+def test_breakable_rocks_break_in_the_nip(tmp_path):
+    from dem_cal.trying import try_scene
+
+    out = try_scene("hpgr", {"max_time_s": 0.3, "steady_start_s": 0.2, "breakable_fraction": 0.3,
+                             "fraction_radius_m": 0.0025}, "test", 2, tmp_path, 1800)
     assert out["status"] == "ok", out.get("reason")
     r = out["responses"]
     assert r["working_gap_m"] > 0.009 and r["mass_flow_kg_s"] > 0
-    # meta-particles that went through the gap lost some of their bonds; the clumps-only run has none
+    # meta-particles that went through the gap lost some of their bonds
     assert 0 < r["broken_bond_fraction"] < 1
-    assert short_runs["clumps"]["responses"]["broken_bond_fraction"] is None

@@ -1,4 +1,4 @@
-"""Print mass and principal inertia of clumps built by flow_device.add_rocks (run by tests/test_flow_device.py).
+"""Print mass and principal inertia of clumps built by clump_templates.add_clumps (run by tests/test_flow_device.py).
 
 Usage: python3 clump_properties.py CASES.json -> one JSON list of {"mass", "inertia" (sorted), "yade_mass"}.
 Each case: {"template": {...}, "size_m": d, "density": rho}.
@@ -10,7 +10,7 @@ import sys
 import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "yade_scenes"))
-import flow_device  # noqa: E402
+import clump_templates  # noqa: E402
 from scene_kit import O  # noqa: E402
 from yade.wrapper import FrictMat  # noqa: E402
 
@@ -21,7 +21,7 @@ for case in cases:
     O.reset()
     mat = O.materials[O.materials.append(FrictMat(density=case["density"]))]
     rng = np.random.default_rng(0)
-    ids, _ = flow_device.add_rocks(case["template"], [case["size_m"]], np.zeros((1, 3)), rng, mat)
+    ids, _ = clump_templates.add_clumps(case["template"], [case["size_m"]], np.zeros((1, 3)), rng, mat)
     state = O.bodies[ids[0]].state
     out.append({"mass": state.mass, "inertia": sorted(state.inertia[k] for k in range(3))})
 print(json.dumps(out))

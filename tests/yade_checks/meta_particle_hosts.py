@@ -16,7 +16,6 @@ import numpy as np
 os.environ["DEM_CAL_CACHE_DIR"] = sys.argv[1]
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "yade_scenes"))
 import clump_templates  # noqa: E402
-import flow_device  # noqa: E402
 import meta_particles  # noqa: E402
 from scene_kit import O  # noqa: E402
 from yade import utils  # noqa: E402
@@ -38,12 +37,12 @@ bonder = meta_particles.Bonder(ip2, ig2, aabb, 1e8, 0.3, 0.5, 2600.0, 1e7, 2e7, 
 floor = O.bodies.append(utils.wall(0.0, axis=2, sense=1, material=O.materials[bonder.inert]))
 
 # hosts: three 3-sphere rock clumps and two spheres in a touching row, then a second row on top
-template = clump_templates.template_for(os.path.join(os.path.dirname(flow_device.__file__), "shapes", "rock_a.stl"), 3)
+template = clump_templates.template_for(os.path.join(os.path.dirname(clump_templates.__file__), "shapes", "rock_a.stl"), 3)
 rng = np.random.default_rng(1)
 rows = []
 for z in (0.6 * size, 1.8 * size):
     centres = np.array([[x * 0.98 * size, 0.0, z] for x in range(5)])
-    clumps, _ = flow_device.add_rocks(template, [size] * 3, centres[:3], rng, O.materials[bonder.inert])
+    clumps, _ = clump_templates.add_clumps(template, [size] * 3, centres[:3], rng, O.materials[bonder.inert])
     spheres = [O.bodies.append(utils.sphere(tuple(c), size / 2, material=bonder.inert)) for c in centres[3:]]
     rows.append(clumps + spheres)
 O.dt = 0.3 * size / 7 * np.sqrt(2600.0 / 1e8)
