@@ -239,6 +239,18 @@ def template_for(stl_path, n_spheres, cache_dir=None, seed=0):
     return template
 
 
+def scene_template(shape, n_spheres, shapes_dir):
+    """The template of a scene's ``shape_stl`` (a shipped name or a path), cached in $DEM_CAL_CACHE_DIR;
+    an unreadable or unusable surface is the run's ``bad_params`` failure."""
+    import scene_kit
+
+    path = shape if os.path.isabs(shape) else os.path.join(shapes_dir, shape)
+    try:
+        return template_for(path, int(n_spheres), cache_dir=os.environ.get("DEM_CAL_CACHE_DIR"))
+    except (OSError, ValueError) as exc:
+        raise scene_kit.SceneFailure("bad_params", "rock shape %s: %s" % (shape, exc))
+
+
 def random_rotation(rng):
     """A uniformly random rotation matrix (from a normalised Gaussian quaternion)."""
     q = rng.normal(size=4)

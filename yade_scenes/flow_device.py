@@ -194,14 +194,8 @@ def simulate(ctx):
                               Law2_ScGeom_MindlinPhys_Mindlin, MatchMaker, NewtonIntegrator)
 
     p = ctx.params
-    shape = p["shape_stl"]
-    path = shape if os.path.isabs(shape) else os.path.join(SHAPES_DIR, shape)
     with ctx.timer("templates_s"):
-        try:
-            template = clump_templates.template_for(path, int(p["clump_spheres"]),
-                                                    cache_dir=os.environ.get("DEM_CAL_CACHE_DIR"))
-        except (OSError, ValueError) as exc:
-            raise SceneFailure("bad_params", "rock shape %s: %s" % (shape, exc))
+        template = clump_templates.scene_template(p["shape_stl"], p["clump_spheres"], SHAPES_DIR)
 
     mu = lambda key: math.atan(p[key])  # noqa: E731 - friction coefficient -> angle
     rock = O.materials.append(FrictMat(young=p["young_modulus_Pa"], poisson=p["poisson_ratio"],

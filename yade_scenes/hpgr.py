@@ -351,14 +351,8 @@ def simulate(ctx):
         raise SceneFailure("bad_params", "edges must be one of %s" % (EDGES,))
     m = Machine(p)
     rng = np.random.default_rng(ctx.seed)
-    shape = p["shape_stl"]
-    path = shape if os.path.isabs(shape) else os.path.join(SHAPES_DIR, shape)
     with ctx.timer("templates_s"):
-        try:
-            template = clump_templates.template_for(path, int(p["clump_spheres"]),
-                                                    cache_dir=os.environ.get("DEM_CAL_CACHE_DIR"))
-        except (OSError, ValueError) as exc:
-            raise SceneFailure("bad_params", "rock shape %s: %s" % (shape, exc))
+        template = clump_templates.scene_template(p["shape_stl"], p["clump_spheres"], SHAPES_DIR)
 
     cell = None
     if p["breakable_fraction"] > 0:  # before anything else: the packing cell is built in a reset scene
