@@ -5,7 +5,8 @@ along the main shaft, the mantle's profile in the mantle's own frame at zero til
 nutates: its axis passes through a pivot point on the main shaft at height ``pivot_z`` and leans
 by the nutation angle gamma towards the azimuth omega t (the eccentric speed), so the close side
 turns round the chamber once per eccentric revolution.  The throw is OSS - CSS at the discharge;
-the close side setting is the smallest distance between the liners at the close side.
+the close side setting is the smallest distance between the liners at the close side.  Also the
+two signal measures the section scene reports (a dominant frequency, a fitted slope).
 """
 import csv
 import math
@@ -158,3 +159,21 @@ def mantle_lift_for_css(mantle, concave, pivot_z, gamma, css_m, lift_range=(-0.0
         mid = 0.5 * (lo + hi)
         lo, hi = (mid, hi) if css(mid) > css_m else (lo, mid)
     return 0.5 * (lo + hi)
+
+
+def dominant_frequency(t, y, f_lo=0.5, f_hi=200.0):
+    """Frequency (Hz) of the largest peak of a detrended signal's periodogram (least-squares sines on a
+    fine grid, so a record of a few periods still places the peak well)."""
+    t, y = np.asarray(t, float), np.asarray(y, float)
+    if len(t) < 8 or np.ptp(t) <= 0:
+        return float("nan")
+    y = y - np.polyval(np.polyfit(t, y, 1), t)
+    freqs = np.linspace(f_lo, min(f_hi, 0.5 / np.median(np.diff(t))), 4000)
+    arg = 2 * math.pi * freqs[:, None] * t[None]
+    power = (np.cos(arg) @ y) ** 2 + (np.sin(arg) @ y) ** 2
+    return float(freqs[int(np.argmax(power))])
+
+
+def slope(t, y):
+    """Least-squares slope of y against t (nan with fewer than two distinct times)."""
+    return float(np.polyfit(t, y, 1)[0]) if len(t) >= 2 and np.ptp(t) > 0 else float("nan")

@@ -1,0 +1,76 @@
+"""Cone crusher: the speed-up of position-triggered replacement over replacement at one time, on the same feed.
+
+Run from the project root:  .venv/bin/python bench/cone_crusher_replacement.py [LEVEL] [NAME=VALUE ...]
+(default level: test; NAME=VALUE sets a scene parameter for both runs, e.g. max_time_s=0.4)
+
+Two real YADE runs of the `cone_crusher` scene side by side (one per core), same seed, so the same
+first fill and feed: `replacement=at_time` (every host clump becomes a bonded meta-particle when the
+mantle starts, and every rock fed later is made one) against `replacement=position` (a host becomes
+one when its centre first drops below `damage_level_m`).  Prints per run the stepping wall and CPU
+time, the steps, the most spheres in the scene and the product size (P50, P80, passing the CSS);
+then the speed-up (stepping time at_time / position) and the product's difference, against the
+stated tolerance (P50 and P80 within 15 %: at this fidelity a fragment is a handful of spheres).
+"""
+import resource
+import sys
+import tempfile
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+from dem_cal.trying import try_scene  # noqa: E402
+
+TOLERANCE = 0.15
+
+
+def one(mode: str, level: str, work: Path, sets: dict) -> dict:
+    params = {**sets, "replacement": mode}
+    if mode == "at_time":
+        params.setdefault("replace_time_s", float(sets.get("mantle_start_s", 0.05)))
+    t0 = time.perf_counter()
+    out = try_scene("cone_crusher", params, level, 3, work / mode, 7200)
+    out["bench_wall_s"] = time.perf_counter() - t0
+    return out
+
+
+def main(level: str, sets: dict) -> None:
+    work = Path(tempfile.mkdtemp(prefix="dem-cal-bench-cone-"))
+    modes = ["at_time", "position"]
+    with ThreadPoolExecutor(2) as pool:
+        results = dict(zip(modes, pool.map(lambda m: one(m, level, work, sets), modes)))
+    cpu = resource.getrusage(resource.RUSAGE_CHILDREN)
+    print("level %s; CPU time of both YADE runs together: %.1f s user + %.1f s system"
+          % (level, cpu.ru_utime, cpu.ru_stime))
+    print("%-9s %8s %10s %9s %8s %10s %10s %9s %9s" % ("mode", "status", "stepping_s", "steps", "spheres",
+                                                         "replaced", "P50_mm", "P80_mm", "pass_CSS"))
+    for mode, out in results.items():
+        if out["status"] != "ok":
+            print("%-9s failed: %s" % (mode, out.get("reason")))
+            return
+        d, r = out["diagnostics"], out["responses"]
+        print("%-9s %8s %10.1f %9d %8d %10d %10.2f %9.2f %9.3f" % (
+            mode, out["status"], d["timings_s"]["stepping_s"], d["steps"], r["max_spheres"], r["replaced_rocks"],
+            r["product_p50_m"] * 1e3, r["product_p80_m"] * 1e3, r["product_passing_css"]))
+    a, b = results["at_time"], results["position"]
+    speedup = a["diagnostics"]["timings_s"]["stepping_s"] / b["diagnostics"]["timings_s"]["stepping_s"]
+    diffs = {q: b["responses"][q] / a["responses"][q] - 1 for q in ("product_p50_m", "product_p80_m")}
+    same = all(abs(v) <= TOLERANCE for v in diffs.values())
+    print("speed-up of position-triggered replacement (stepping time at_time / position): %.2fx (goal 3x)" % speedup)
+    print("product, position vs at_time: P50 %+.1f %%, P80 %+.1f %% -> %s the %.0f %% tolerance"
+          % (diffs["product_p50_m"] * 100, diffs["product_p80_m"] * 100, "within" if same else "outside",
+             TOLERANCE * 100))
+
+
+if __name__ == "__main__":
+    args = sys.argv[1:]
+    sets = {}
+    for a in args:
+        if "=" in a:
+            k, v = a.split("=", 1)
+            try:
+                sets[k] = float(v)
+            except ValueError:
+                sets[k] = v
+    levels = [a for a in args if "=" not in a]
+    main(levels[0] if levels else "test", sets)

@@ -1,0 +1,27 @@
+# Cone crusher section: two close side settings (8 and 12 mm; throw 6 mm, 8 Hz, new liners).  The
+# smaller CSS should give the finer product.  Test fidelity (60 degree sector), 0.4 s simulated.
+#   dem-cal all examples/cone_crusher_css.yaml
+name: cone_crusher_css
+description: Product size, capacity and power at two close side settings.
+scene: cone_crusher
+fidelity: test
+
+fixed:
+  max_time_s: 0.4
+  steady_start_s: 0.2
+
+factors:
+  - {name: css_m, low: 0.008, high: 0.012, unit: m}
+
+responses: [product_p50_m, product_p80_m, product_passing_css, capacity_kg_s, capacity_t_h, power_W,
+            specific_energy_J_kg, bond_breakage_rate_1_s, css_measured_m, oss_measured_m]
+
+plans:
+  - {name: two, design: full_factorial, levels: 2}
+
+seed: 5
+executor: {kind: local, jobs: 2, threads_per_job: 1, timeout_s: 3600, retries: 0}
+report:
+  expectations:
+    - {x: css_m, response: product_p50_m, trend: increasing}
+    - {x: css_m, response: product_p80_m, trend: increasing}

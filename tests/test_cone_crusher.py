@@ -1,0 +1,94 @@
+"""Cone crusher section scene: the signal measures (numpy), bad chamber input, and a real short run that
+feeds, crushes, discharges and shows the eccentric frequency in the mantle force."""
+import math
+import sys
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from conftest import SCENES, requires_yade
+
+sys.path.insert(0, str(SCENES))
+import crusher_chamber as cc  # noqa: E402
+
+
+def test_dominant_frequency_finds_a_sine_in_noise_from_a_few_periods():
+    rng = np.random.default_rng(3)
+    t = np.arange(0.0, 0.3, 0.002)  # 2.4 periods at 8 Hz, sampled as the scene samples
+    y = 50 + 200 * t + 10 * np.sin(2 * math.pi * 8.0 * t + 0.7) + rng.normal(0, 4, len(t))
+    assert cc.dominant_frequency(t, y) == pytest.approx(8.0, rel=0.05)
+    assert math.isnan(cc.dominant_frequency(t[:5], y[:5]))
+
+
+def test_slope_of_a_line_and_of_too_little():
+    t = np.linspace(0, 1, 11)
+    assert cc.slope(t, 3 * t - 1) == pytest.approx(3.0)
+    assert math.isnan(cc.slope([0.5], [1.0]))
+
+
+@requires_yade
+@pytest.mark.yade
+def test_a_malformed_profile_fails_the_run_with_the_file_and_line(tmp_path):
+    from dem_cal.trying import try_scene
+
+    bad = tmp_path / "concave.csv"
+    bad.write_text("r_m,z_m\n0.116,-0.005\n0.106,oops\n")
+    out = try_scene("cone_crusher", {"concave_profile": str(bad), "max_time_s": 0.05, "steady_start_s": 0.0},
+                    "test", 0, tmp_path / "run", 600)
+    assert out["status"] == "failed" and out["failure_class"] == "bad_params"
+    assert "concave.csv line 3" in out["reason"] and "not numbers" in out["reason"]
+
+
+@pytest.fixture(scope="module")
+def short_run(tmp_path_factory):
+    """A test-fidelity run: the first fill settles for 0.05 s, then the mantle nutates at 8 Hz."""
+    from dem_cal.trying import try_scene
+
+    return try_scene("cone_crusher", {}, "test", 1, tmp_path_factory.mktemp("cone"), 1800)
+
+
+@requires_yade
+@pytest.mark.yade
+def test_the_mantle_yade_moves_keeps_the_close_and_open_side_settings(short_run):
+    out = short_run
+    assert out["status"] == "ok", out.get("reason")
+    r = out["responses"]
+    assert r["css_kinematic_m"] == pytest.approx(0.010, abs=1e-5)
+    assert r["oss_kinematic_m"] == pytest.approx(0.016, abs=5e-5)
+    # the tilt YADE integrated over the run gives the same settings
+    assert r["css_measured_m"] == pytest.approx(0.010, abs=5e-5)
+    assert r["oss_measured_m"] == pytest.approx(0.016, abs=5e-5)
+    kin = pd.read_csv(f"{out['run_dir']}/series.csv")
+    kin = kin[kin.series == "kinematics"]
+    assert kin.axis_error_rad.max() < 1e-4  # the axis follows omega (e_z - a) to a tenth of a mrad
+    # the lean turns round at the eccentric frequency: two samples 1/32 s apart are 1/4 turn apart
+    moving = kin[kin.time_s > 0.06]
+    turn = np.unwrap(moving.lean_azimuth_rad.to_numpy())
+    rate = np.polyfit(moving.time_s, turn, 1)[0] / (2 * math.pi)
+    assert rate == pytest.approx(8.0, rel=0.01)
+
+
+@requires_yade
+@pytest.mark.yade
+def test_a_short_run_feeds_crushes_and_discharges_fragments(short_run):
+    out = short_run
+    assert out["status"] == "ok", out.get("reason")
+    r = out["responses"]
+    assert r["replaced_rocks"] >= 1 and r["broken_bond_fraction"] > 0  # at least one meta-particle broke
+    assert r["discharged_pieces"] >= 2 and r["product_bonded_fraction"] > 0  # fragments left the chamber
+    assert r["capacity_kg_s"] > 0 and r["product_p50_m"] > 0
+    for key in ("power_W", "mantle_force_N", "mantle_vertical_force_N", "hydroset_pressure_Pa", "specific_energy_J_kg"):
+        assert math.isfinite(r[key]), key
+    assert r["power_W"] > 0 and r["mantle_vertical_force_N"] > 0
+    series = pd.read_csv(f"{out['run_dir']}/series.csv")
+    machine = series[series.series == "machine"]
+    assert machine.discharged_mass_kg.is_monotonic_increasing
+    assert machine.fed_mass_kg.iloc[-1] > machine.fed_mass_kg.iloc[0]  # the feed kept coming
+
+
+@requires_yade
+@pytest.mark.yade
+def test_the_mantle_force_beats_at_the_eccentric_frequency(short_run):
+    r = short_run["responses"]
+    assert r["pressure_frequency_Hz"] == pytest.approx(8.0, rel=0.15)

@@ -1,0 +1,473 @@
+"""Cone crusher section: a nutating mantle in a concave, fed with rocks that become bonded meta-particles.
+
+Run: ``python3 cone_crusher.py RUN_DIR`` (or ``yade -n -x cone_crusher.py RUN_DIR``) with
+``RUN_DIR/params.json``.  Axes: z up the main shaft, the discharge at z = 0; the section is the
+sector of ``sector_angle_rad`` centred on the x axis between two low-friction side walls.
+
+- **Chamber**: mantle and concave are surfaces of revolution of the profile files
+  (crusher_chamber.read_profile), made of facets over the sector; the concave is fixed and
+  carries a vertical hopper wall above it, the mantle a cone cap that sheds the feed outwards.
+- **Kinematics**: the mantle is one kinematic clump of facets.  Its axis leans by the nutation
+  angle (from ``throw_m``, crusher_chamber.nutation_for_throw) towards the close side, which
+  turns at the eccentric frequency; the mantle is lifted until the close side setting is
+  ``css_m``.  A PyRunner before NewtonIntegrator sets its angular velocity every step to
+  omega (e_z - a(t)) + spin a(t) (YADE_NOTES), spin set or free (driven by the rocks' torque
+  about the mantle axis against its inertia and a bearing drag).
+- **Feed**: rocks (clumps of ``shape_stl``) fill the hopper and the chamber at the start and are
+  fed at ``feed_rate_kg_s`` into the hopper (a choke limit stops the feed when it is full).
+  The mantle starts to move at ``mantle_start_s``.  Rocks become bonded meta-particles
+  (meta_particles.replace_hosts, JCFpm inside) ``at_time`` (every rock in the scene at
+  ``replace_time_s`` and every rock fed later, the method's practice) or by ``position`` (a
+  rock when its centre first drops below ``damage_level_m``, so rocks above stay cheap clumps).
+- **Discharge**: pieces (clumps, or the fragments of a meta-particle: the components of its
+  intact-bond graph) are weighed, sized (smallest square aperture) and removed when their
+  centre falls below ``discharge_level_m``.
+- **Responses**: capacity (slope of the discharged mass in the steady window), product size,
+  power (-T.Omega, the particles' torque on the mantle about the pivot), mantle force and the
+  hydroset pressure it means, the pressure signal's dominant frequency, bond breakage rate, the
+  height where most bonds break, mass in the chamber, residence time and compressions per rock;
+  the close and open side settings measured on the moving mantle.  Forces, power and capacity
+  are for the whole machine (the sector's values times 2 pi / sector angle).
+"""
+import math
+import os
+import sys
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(sys.argv[0])))
+import clump_templates  # noqa: E402
+import crusher_chamber as cc  # noqa: E402
+import meta_particles  # noqa: E402
+import rock_feed  # noqa: E402
+import scene_kit  # noqa: E402
+from scene_kit import O, SceneFailure  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+HERE = os.path.dirname(os.path.abspath(sys.argv[0]))
+SHAPES_DIR = os.path.join(HERE, "shapes")
+CHAMBERS_DIR = os.path.join(HERE, "chambers")
+REPLACEMENT = ("position", "at_time")
+SPIN = ("set", "free")
+
+
+def profile(value):
+    """A shipped chamber profile's name or a path; unreadable or malformed is the run's bad_params failure."""
+    path = value if os.path.isabs(value) else os.path.join(CHAMBERS_DIR, value)
+    try:
+        return cc.read_profile(path)
+    except cc.ProfileError as exc:
+        raise SceneFailure("bad_params", str(exc))
+
+
+class Kinematics:
+    """The chamber's geometry and the mantle's motion (numpy; no YADE)."""
+
+    def __init__(self, p):
+        self.mantle0, self.concave = profile(p["mantle_profile"]), profile(p["concave_profile"])
+        self.pivot = np.array([0.0, 0.0, p["pivot_height_m"]])
+        self.omega = 2 * math.pi * p["eccentric_frequency_Hz"]
+        try:
+            self.gamma = cc.nutation_for_throw(self.mantle0, self.concave, p["pivot_height_m"], p["throw_m"])
+            self.lift = cc.mantle_lift_for_css(self.mantle0, self.concave, p["pivot_height_m"], self.gamma, p["css_m"])
+        except ValueError as exc:
+            raise SceneFailure("bad_params", "chamber: %s" % exc)
+        self.mantle = self.mantle0 + (0.0, self.lift)
+        top = self.mantle[-1]
+        self.mantle_capped = np.vstack([self.mantle, (0.002, top[1] + 0.6 * top[0])])  # a ~30 degree cone cap
+        self.phi = p["sector_angle_rad"]
+        self.start = p["mantle_start_s"]
+        tip = cc.tilt(np.array([self.pivot + (0.0, 0.0, 1.0)]), self.pivot[2], self.gamma, 0.0)[0] - self.pivot
+        self.a0 = (float(tip[0]), float(tip[2]))  # the axis leaning away from a close side at azimuth 0
+
+    def close_azimuth(self, t):
+        return self.omega * max(0.0, t - self.start)
+
+    def axis(self, psi):
+        """The mantle's axis (unit, upwards) when its close side is at azimuth ``psi`` (the lean at 0, turned)."""
+        return np.array([self.a0[0] * math.cos(psi), self.a0[0] * math.sin(psi), self.a0[1]])
+
+    def gaps(self, psi):
+        """(close side, open side) settings (m) of the mantle tilted towards ``psi``."""
+        z_range = (self.concave[0, 1], self.mantle[0, 1] + 0.002)
+        return (cc.gap_at(self.mantle, self.concave, self.pivot[2], self.gamma, psi, psi, z_range=z_range),
+                cc.gap_at(self.mantle, self.concave, self.pivot[2], self.gamma, psi, psi + math.pi, z_range=z_range))
+
+
+def revolution_facets(points_rz, theta, material, tilt_to=None, k=None, fixed=True):
+    """Facets of the surface of revolution of a profile over the azimuths ``theta`` (optionally tilted)."""
+    from yade import utils
+
+    r, z = points_rz[:, 0], points_rz[:, 1]
+    grid = np.stack([np.outer(r, np.cos(theta)), np.outer(r, np.sin(theta)), np.repeat(z[:, None], len(theta), 1)], -1)
+    if tilt_to is not None:
+        grid = cc.tilt(grid.reshape(-1, 3), k.pivot[2], k.gamma, tilt_to).reshape(grid.shape)
+    out = []
+    for i in range(len(r) - 1):
+        for j in range(len(theta) - 1):
+            a, b, c, d = grid[i, j], grid[i, j + 1], grid[i + 1, j + 1], grid[i + 1, j]
+            for tri in ((a, b, c), (a, c, d)):
+                if np.linalg.norm(np.cross(tri[1] - tri[0], tri[2] - tri[0])) > 1e-12:
+                    out.append(utils.facet([tuple(v) for v in tri], material=material, fixed=fixed))
+    return out
+
+
+def build_chamber(k, p, liner, side):
+    """Concave, hopper, side walls (fixed) and the mantle clump (kinematic); the mantle's (clump id, member ids)."""
+    from yade import utils
+
+    margin = 0.15 * k.phi + 0.05
+    theta = np.linspace(-k.phi / 2 - margin, k.phi / 2 + margin, max(4, int(p["facets_per_rad"] * (k.phi + 2 * margin))))
+    top_c = k.concave[-1]
+    hopper = np.array([[top_c[0], top_c[1]], [top_c[0], top_c[1] + p["hopper_height_m"]]])
+    for pts in (cc.refine(k.concave, p["profile_facets"]), hopper):
+        O.bodies.append(revolution_facets(pts, theta, liner))
+    mantle_pts = np.vstack([cc.refine(k.mantle, p["profile_facets"]), k.mantle_capped[-1:]])  # the cap sheds rocks outwards
+    facets = revolution_facets(mantle_pts, theta, liner, tilt_to=0.0, k=k, fixed=False)
+    for f in facets:  # appendClumped needs mass; the clump is kinematic, so any mass will do
+        f.state.mass = 1.0
+        f.state.inertia = (1.0, 1.0, 1.0)
+    mantle_id, members = O.bodies.appendClumped(facets)
+    body = O.bodies[mantle_id]
+    body.dynamic = False
+    z_lo, z_hi = k.concave[0, 1] - 0.02, top_c[1] + p["hopper_height_m"]
+    r_hi = float(np.max(k.concave[:, 0])) + 0.02
+    for az in (-k.phi / 2, k.phi / 2):
+        e = np.array([math.cos(az), math.sin(az), 0.0])
+        quad = [e * 0.0 + (0, 0, z_lo), e * r_hi + (0, 0, z_lo), e * r_hi + (0, 0, z_hi), e * 0.0 + (0, 0, z_hi)]
+        for tri in ((0, 1, 2), (0, 2, 3)):
+            O.bodies.append(utils.facet([tuple(quad[i]) for i in tri], material=side, fixed=True))
+    return mantle_id, list(members)
+
+
+class MantleControl:
+    """Called every step before NewtonIntegrator: the mantle's angular velocity, its spin, power and force."""
+
+    def __init__(self, k, p, mantle_id, members):
+        self.k, self.id, self.members = k, mantle_id, members
+        self.spin_mode = p["mantle_spin"]
+        self.spin = 2 * math.pi * p["mantle_spin_Hz"] if self.spin_mode == "set" else 0.0
+        self.inertia, self.drag = p["mantle_inertia_kg_m2"], p["bearing_drag_N_m_s"]
+        self.every = 10
+        self.q0 = O.bodies[mantle_id].state.ori
+        self.a0 = k.axis(0.0)  # the facets were built leaning to a close side at azimuth 0
+        self.reset_sums()
+
+    def reset_sums(self):
+        self.n, self.sums = 0, np.zeros(5)  # power, Fx, Fy, Fz, spin torque
+
+    def __call__(self):
+        from yade import utils
+        from yade.minieigenHP import Vector3
+
+        k, st = self.k, O.bodies[self.id].state
+        moving = O.time >= k.start
+        a = k.axis(k.close_azimuth(O.time))
+        if O.iter % self.every == 0:  # the particles' forces of the step just computed
+            pivot = tuple(k.pivot)
+            w = np.asarray(st.angVel)
+            wn = float(np.linalg.norm(w))
+            power = -wn * utils.sumTorques(self.members, tuple(w / wn), pivot) if wn > 0 else 0.0
+            t_axis = utils.sumTorques(self.members, tuple(a), pivot)
+            f = [utils.sumForces(self.members, d) for d in ((1, 0, 0), (0, 1, 0), (0, 0, 1))]
+            self.sums += (power, f[0], f[1], f[2], t_axis)
+            self.n += 1
+            if self.spin_mode == "free" and moving:  # the rocks' torque about the axis against inertia and drag
+                self.spin += (t_axis - self.drag * self.spin) / self.inertia * O.dt * self.every
+        omega = (k.omega * (np.array([0.0, 0.0, 1.0]) - a) + self.spin * a) if moving else np.zeros(3)
+        st.angVel = Vector3(*omega)
+        st.vel = Vector3(*np.cross(omega, np.asarray(st.pos) - k.pivot))
+
+    def axis_now(self):
+        """The mantle's axis from its actual orientation (what YADE integrated)."""
+        from yade.minieigenHP import Vector3
+
+        q = O.bodies[self.id].state.ori * self.q0.conjugate()
+        v = q * Vector3(*self.a0)
+        return np.array([v[0], v[1], v[2]])
+
+    def means(self):
+        out = self.sums / max(self.n, 1)
+        self.reset_sums()
+        return out
+
+
+def in_sector(c, r, k, z_lo, z_hi, r_in, r_out):
+    """Whether a ball of radius r at c lies inside the sector between two radii functions and heights."""
+    az = math.atan2(c[1], c[0])
+    rad = math.hypot(c[0], c[1])
+    if abs(az) > k.phi / 2 or not (z_lo + r < c[2] < z_hi - r):
+        return False
+    if rad * math.sin(k.phi / 2 - abs(az)) < r:  # clear of the side walls
+        return False
+    return r_in(c[2]) + r < rad < r_out(c[2]) - r
+
+
+def pieces_of(feed, key, bonds, rho):
+    """The rock's pieces: one for a clump, the intact-bond components for a meta-particle (index lists)."""
+    _, members = feed.rocks[key]
+    if key not in feed.meta_bonds:
+        return [list(members)]
+    index = {b: n for n, b in enumerate(members)}
+    edges = [(index[a], index[b]) for a, b in bonds if a in index and b in index]
+    labels = meta_particles.components(len(members), edges)
+    return [[members[n] for n in np.flatnonzero(labels == lab)] for lab in np.unique(labels)]
+
+
+def sphere_state(ids):
+    c = np.array([[O.bodies[i].state.pos[a] for a in range(3)] for i in ids])
+    r = np.array([O.bodies[i].shape.radius for i in ids])
+    m = np.array([O.bodies[i].state.mass for i in ids])
+    return c, r, m
+
+
+def intact_bond_set():
+    return {(min(i.id1, i.id2), max(i.id1, i.id2)) for i in O.interactions
+            if i.isReal and getattr(i.phys, "isCohesive", False)}
+
+
+def simulate(ctx):
+    import __main__
+    from yade.wrapper import (Bo1_Facet_Aabb, Bo1_Sphere_Aabb, ForceResetter, FrictMat, Ig2_Facet_Sphere_ScGeom,
+                              Ig2_Sphere_Sphere_ScGeom, InsertionSortCollider, InteractionLoop,
+                              Ip2_FrictMat_FrictMat_MindlinPhys, Ip2_JCFpmMat_JCFpmMat_JCFpmPhys,
+                              Law2_ScGeom_JCFpmPhys_JointedCohesiveFrictionalPM, Law2_ScGeom_MindlinPhys_Mindlin,
+                              MatchMaker, NewtonIntegrator, PyRunner)
+
+    p = ctx.params
+    for name, allowed in (("replacement", REPLACEMENT), ("mantle_spin", SPIN)):
+        if p[name] not in allowed:
+            raise SceneFailure("bad_params", "%s must be one of %s" % (name, allowed))
+    k = Kinematics(p)
+    rng = np.random.default_rng(ctx.seed)
+    with ctx.timer("templates_s"):
+        template = clump_templates.scene_template(p["shape_stl"], p["clump_spheres"], SHAPES_DIR)
+    with ctx.timer("packing_cell_s"):  # before anything else: the packing cell is built in a reset scene
+        cell = meta_particles.periodic_cell(p["fraction_radius_m"], 1.0, 0.0, 0.2, int(p["cell_spheres"]), ctx.seed)
+    mu = math.atan
+    E, nu = p["young_modulus_Pa"], p["poisson_ratio"]
+    rock = O.materials.append(FrictMat(young=E, poisson=nu, density=p["density_kg_m3"], frictionAngle=mu(p["friction_pp"])))
+    liner = O.materials.append(FrictMat(young=E, poisson=nu, density=7800.0, frictionAngle=mu(p["friction_pw"])))
+    side = O.materials.append(FrictMat(young=E, poisson=nu, density=7800.0, frictionAngle=mu(p["side_wall_friction"])))
+    e = p["restitution"]
+    mindlin = Ip2_FrictMat_FrictMat_MindlinPhys(en=MatchMaker(algo="val", val=e), es=MatchMaker(algo="val", val=e))
+    ig2, aabb, jcf = Ig2_Sphere_Sphere_ScGeom(), Bo1_Sphere_Aabb(), Ip2_JCFpmMat_JCFpmMat_JCFpmPhys()
+    bonder = meta_particles.Bonder(jcf, ig2, aabb, E, p["stiffness_ratio"], mu(p["friction_pp"]), p["density_kg_m3"],
+                                   p["bond_tensile_strength_Pa"], p["bond_shear_ratio"] * p["bond_tensile_strength_Pa"],
+                                   p["interaction_range"])
+    feed = rock_feed.Feed(p, template, O.materials[rock], rng, (cell, bonder))
+    with ctx.timer("build_s"):
+        mantle_id, members = build_chamber(k, p, O.materials[liner], O.materials[side])
+    control = MantleControl(k, p, mantle_id, members)
+    __main__.cone_mantle_control = control
+    r_min = min(float(np.min(cell[1])), float(np.min(template["radii"])) * p["size_m"] * (1 - p["size_spread"]))
+    O.engines = [
+        ForceResetter(),
+        InsertionSortCollider([aabb, Bo1_Facet_Aabb()], verletDist=0.2 * r_min),
+        InteractionLoop([ig2, Ig2_Facet_Sphere_ScGeom()], [jcf, mindlin],
+                        [Law2_ScGeom_JCFpmPhys_JointedCohesiveFrictionalPM(), Law2_ScGeom_MindlinPhys_Mindlin()]),
+        PyRunner(command="cone_mantle_control()", iterPeriod=1),
+        NewtonIntegrator(damping=0.0, gravity=(0, 0, -9.81)),
+    ]
+    O.dt = p["timestep_safety"] * r_min * math.sqrt(p["density_kg_m3"] / E)
+
+    z_top = float(k.concave[-1, 1])
+    z_hop = z_top + p["hopper_height_m"]
+    r_conc = lambda z: float(np.interp(z, k.concave[:, 1], k.concave[:, 0]))  # noqa: E731
+    r_mant = lambda z: float(np.interp(z, k.mantle_capped[:, 1], k.mantle_capped[:, 0], right=0.0)) + k.gamma * (k.pivot[2] - z)  # noqa: E731
+    r_out = float(np.max(k.concave[:, 0]))
+    half = r_out * math.sin(k.phi / 2)
+    box = ((0.0, -half, float(k.mantle[0, 1])), (r_out, half, z_hop))
+    health_box = ((-r_out - 0.05, -r_out - 0.05, k.concave[0, 1] - 0.5), (r_out + 0.05, r_out + 0.05, z_hop + 0.5))
+    chamber = lambda c, r: in_sector(c, r, k, k.mantle[0, 1], z_hop, r_mant, lambda z: r_conc(min(z, z_top)))  # noqa: E731
+    hopper = lambda c, r: in_sector(c, r, k, z_hop - 2.5 * feed.spacing, z_hop, lambda z: 0.0, lambda z: r_conc(z_top))  # noqa: E731
+    share = k.phi / (2 * math.pi)  # the sector's share of the machine
+    breakable_at_fill = 1.0 if (p["replacement"] == "at_time" and p["replace_time_s"] <= 0) else 0.0
+    with ctx.timer("build_s"):
+        feed.fill(chamber, box[0], box[1], (0, 0, 0), breakable_at_fill, tries=400)
+    fed = [feed.fed_mass]
+
+    sample_steps = max(1, int(round(p["sample_interval_s"] / O.dt)))
+    z_out = p["discharge_level_m"]
+    entered, replaced_at, residence = {}, set(), []
+    discharged_mass, product = 0.0, []
+    bonds_prev = intact_bond_set()
+    bonds_made = 0
+    break_z = []
+    rows, kin_rows = [], []
+    replaced_all = p["replacement"] == "at_time" and p["replace_time_s"] <= 0
+    owed = 0.0
+    rock_mass = p["density_kg_m3"] * math.pi / 6 * p["size_m"] ** 3  # size_m is the equivalent-volume diameter
+    max_spheres = 0
+    with ctx.timer("stepping_s"):
+        while O.time < p["max_time_s"]:
+            scene_kit.advance(sample_steps)
+            keys, pos, speed = feed.positions()
+            if len(pos) and not (np.all(np.isfinite(pos)) and np.all(np.isfinite(speed))):
+                raise SceneFailure("exploded", "a rock has a non-finite position or velocity at step %d" % O.iter)
+            # replacement: all at one time, or each rock as it enters the damage domain
+            if p["replacement"] == "at_time":
+                due = keys if (not replaced_all and O.time >= p["replace_time_s"]) else []
+                replaced_all = replaced_all or bool(due)
+            else:
+                due = [key for key, c in zip(keys, pos) if c[2] < p["damage_level_m"] and key not in feed.meta_bonds]
+            if due:
+                renamed = feed.make_breakable(due)
+                for old, new in renamed.items():
+                    if old in entered:
+                        entered[new] = entered.pop(old)
+                    replaced_at.add(new)
+                bonds_made += sum(feed.meta_bonds[n][1] for n in renamed.values())
+                bonds_prev |= intact_bond_set()
+                keys, pos, speed = feed.positions()
+            bonds = intact_bond_set()
+            for a, b in bonds_prev - bonds:  # broken this sample (or its spheres left): where it broke
+                if O.bodies[a] is not None and O.bodies[b] is not None:  # not a discharged piece's
+                    break_z.append((O.time, 0.5 * (O.bodies[a].state.pos[2] + O.bodies[b].state.pos[2])))
+            bonds_prev = bonds
+            # entry into the chamber and discharge of pieces
+            for key, c in zip(keys, pos):
+                if c[2] < z_top and key not in entered:
+                    entered[key] = O.time
+            for key, c in zip(keys, pos):
+                _, ms = feed.rocks[key]
+                lowest = min(O.bodies[j].state.pos[2] for j in ms) if key in feed.meta_bonds else c[2]
+                if lowest >= z_out:
+                    continue
+                left = []
+                for piece in pieces_of(feed, key, bonds, p["density_kg_m3"]):
+                    centres, radii, masses = sphere_state(piece)
+                    if centres[:, 2].mean() >= z_out and key in feed.meta_bonds:
+                        left += piece
+                        continue
+                    if key in feed.meta_bonds:
+                        size = meta_particles.sieve_size(meta_particles.principal_dimensions(centres, radii))
+                        mass = float(masses.sum())
+                    else:
+                        mass = feed.rocks[key][0]
+                        size = meta_particles.sieve_size(meta_particles.principal_dimensions(centres, radii))
+                    product.append((O.time, mass, size, key in feed.meta_bonds))
+                    discharged_mass += mass
+                    if key in entered:
+                        residence.append(O.time - entered[key])
+                    if key in feed.meta_bonds:
+                        for j in piece:
+                            O.bodies.erase(j)
+                if key not in feed.meta_bonds:
+                    feed.erase(key)
+                elif left:
+                    mass_left = sum(O.bodies[j].state.mass for j in left)
+                    feed.rocks[key] = (mass_left, left)
+                else:
+                    feed.rocks.pop(key)
+            # feed at the set rate into the hopper, while it is not full
+            owed += p["feed_rate_kg_s"] * share * sample_steps * O.dt
+            keys, pos, _ = feed.positions()
+            full = np.sum(pos[:, 2] > z_hop - 2.5 * feed.spacing) > 0 if len(pos) else False
+            if owed > rock_mass and not full:
+                fraction = 1.0 if replaced_all else 0.0
+                before = feed.fed_mass
+                feed.fill(hopper, (box[0][0], box[0][1], z_hop - 2.5 * feed.spacing), box[1], (0, 0, -0.5), fraction, owed,
+                          tries=100)
+                owed -= feed.fed_mass - before
+            elif full:
+                owed = min(owed, 0.0)  # choke: the crusher takes less than the feed rate
+            means = control.means()
+            in_chamber = sum(feed.rocks[key][0] for key, c in zip(keys, pos) if k.mantle[0, 1] <= c[2] < z_top)
+            spheres = sum(len(v[1]) for v in feed.rocks.values())
+            max_spheres = max(max_spheres, spheres)
+            psi = k.close_azimuth(O.time)
+            rows.append((O.time, discharged_mass / share, feed.fed_mass / share, in_chamber / share, len(bonds),
+                         len(break_z), means[0] / share, means[1] / share, means[2] / share, -means[3] / share,
+                         control.spin, math.remainder(psi, 2 * math.pi), spheres))
+            if len(kin_rows) < 400:
+                a_now, a_want = control.axis_now(), k.axis(psi)
+                kin_rows.append((O.time, float(np.arccos(np.clip(a_now @ a_want, -1, 1))), float(np.arccos(np.clip(a_now[2], -1, 1))),
+                                 math.atan2(-a_now[1], -a_now[0])))
+            if O.iter % 500 < sample_steps:
+                scene_kit.check_health(health_box[0], health_box[1], p["max_speed_m_s"])
+    return respond(ctx, p, k, np.array(rows), np.array(kin_rows), product, residence, break_z, bonds_made, feed,
+                   share, max_spheres, len(replaced_at))
+
+
+def respond(ctx, p, k, rows, kin, product, residence, break_z, bonds_made, feed, share, max_spheres, replaced):
+    """Steady-window responses and the series."""
+    t = rows[:, 0]
+    steady = t >= p["steady_start_s"]
+    if steady.sum() < 3:
+        raise SceneFailure("bad_params", "max_time_s %.3g leaves fewer than three samples after steady_start_s %.3g"
+                           % (p["max_time_s"], p["steady_start_s"]))
+    ts = t[steady]
+    capacity = cc.slope(ts, rows[steady, 1])
+    power = float(rows[steady, 6].mean())
+    fz = rows[steady, 9]
+    area = p["hydroset_area_m2"]
+    moving = t >= k.start + 1.0 / p["eccentric_frequency_Hz"] * 0.25
+    freq = cc.dominant_frequency(t[moving], rows[moving, 9])
+    # new bonds come in with every replaced rock, so the rate is the slope of the bonds broken so far
+    bonds_rate = cc.slope(ts, rows[steady, 5])
+    in_window = [x for x in product if x[0] >= p["steady_start_s"]] or product
+    sizes = np.array([x[2] for x in in_window])
+    masses = np.array([x[1] for x in in_window])
+
+    def percentile(q):
+        if not len(sizes):
+            return float("nan")
+        order = np.argsort(sizes)
+        cum = np.cumsum(masses[order]) / masses.sum()
+        return float(np.interp(q, cum, sizes[order]))
+
+    zb = np.array([z for tb, z in break_z if tb >= p["steady_start_s"]] or [z for _, z in break_z])
+    if len(zb):
+        hist, edges = np.histogram(zb, bins=np.linspace(k.concave[0, 1], k.concave[-1, 1], 16))
+        level = float(0.5 * (edges[np.argmax(hist)] + edges[np.argmax(hist) + 1]))
+    else:
+        hist, edges, level = np.zeros(15), np.linspace(k.concave[0, 1], k.concave[-1, 1], 16), float("nan")
+    close, open_ = k.gaps(0.0)
+    # the gaps of the mantle YADE moved: its measured tilt in the gap function, at the sampled times
+    tilt_meas = kin[:, 2] if len(kin) else np.array([k.gamma])
+    gamma_meas = float(np.median(tilt_meas[kin[:, 0] >= k.start])) if len(kin) and np.any(kin[:, 0] >= k.start) else k.gamma
+    css_meas = cc.gap_at(k.mantle, k.concave, k.pivot[2], gamma_meas, 0.0, 0.0,
+                         z_range=(k.concave[0, 1], k.mantle[0, 1] + 0.002))
+    oss_meas = cc.gap_at(k.mantle, k.concave, k.pivot[2], gamma_meas, 0.0, math.pi,
+                         z_range=(k.concave[0, 1], k.mantle[0, 1] + 0.002))
+    res = float(np.mean(residence)) if residence else float("nan")
+    responses = {
+        "capacity_kg_s": capacity, "capacity_t_h": capacity * 3.6,
+        "capacity_window_start_s": float(ts[0]), "capacity_window_end_s": float(ts[-1]),
+        "product_p50_m": percentile(0.5), "product_p80_m": percentile(0.8),
+        "product_passing_css": float(masses[sizes <= p["css_m"]].sum() / masses.sum()) if len(masses) else float("nan"),
+        "product_bonded_fraction": float(masses[np.array([x[3] for x in in_window], bool)].sum() / masses.sum())
+        if len(masses) else float("nan"),
+        "power_W": power, "specific_energy_J_kg": power / capacity if capacity > 0 else float("nan"),
+        "mantle_force_N": float(np.mean(np.linalg.norm(rows[steady, 7:10], axis=1))),
+        "mantle_vertical_force_N": float(fz.mean()),
+        "hydroset_pressure_Pa": float(fz.mean()) / area, "hydroset_pressure_max_Pa": float(fz.max()) / area,
+        "pressure_frequency_Hz": freq, "pressure_frequency_ratio": freq / p["eccentric_frequency_Hz"],
+        "bond_breakage_rate_1_s": bonds_rate,
+        "broken_bond_fraction": float(len(break_z)) / bonds_made if bonds_made else float("nan"),
+        "compression_level_m": level,
+        "mass_in_chamber_kg": float(rows[steady, 3].mean()),
+        "residence_time_s": res, "compressions_per_rock": res * p["eccentric_frequency_Hz"],
+        "css_kinematic_m": close, "oss_kinematic_m": open_, "css_measured_m": css_meas, "oss_measured_m": oss_meas,
+        "nutation_angle_rad": k.gamma, "mantle_lift_m": k.lift,
+        "mantle_spin_Hz": float(rows[-1, 10]) / (2 * math.pi),
+        "replaced_rocks": float(replaced), "max_spheres": float(max_spheres),
+        "discharged_pieces": float(len(product)),
+    }
+    ctx.add_series("machine", ["time_s", "discharged_mass_kg", "fed_mass_kg", "chamber_mass_kg", "intact_bonds",
+                               "broken_bonds", "power_W", "force_x_N", "force_y_N", "hydroset_force_N", "spin_rad_s",
+                               "close_azimuth_rad", "spheres"], rows.tolist())
+    sieves = np.geomspace(max(p["fraction_radius_m"], 1e-4), 2 * p["size_m"] * (1 + p["size_spread"]), 12)
+    passing = [float(masses[sizes <= s].sum() / masses.sum()) if len(masses) else float("nan") for s in sieves]
+    ctx.add_series("product_psd", ["sieve_m", "passing"], list(zip(sieves.tolist(), passing)))
+    ctx.add_series("breakage_level", ["z_m", "broken_bonds"], list(zip((0.5 * (edges[1:] + edges[:-1])).tolist(),
+                                                                     hist.tolist())))
+    ctx.add_series("kinematics", ["time_s", "axis_error_rad", "tilt_rad", "lean_azimuth_rad"], kin.tolist())
+    return {"responses": responses,
+            "diagnostics": {"steps": O.iter, "dt_s": O.dt, "rocks_left": len(feed.rocks), "fed_mass_kg": feed.fed_mass,
+                            "sector_share": share, "axis_error_max_rad": float(kin[:, 1].max()) if len(kin) else None,
+                            "measured_tilt_rad": gamma_meas}}
+
+
+if __name__ == "__main__":
+    scene_kit.main(simulate)

@@ -1,0 +1,123 @@
+"""Feeding multisphere rocks into a machine: random sequential placement, and a feed whose rocks can
+become bonded meta-particles (when they are made, or later, when a scene decides).
+
+A rock is keyed by its clump's id, or for a meta-particle by its first sphere's id; its position
+is the clump centre or the mean of its remaining spheres, so its pieces are found together.
+"""
+import numpy as np
+
+import clump_templates
+import meta_particles
+from scene_kit import O
+
+
+def random_positions(inside, lo, hi, radii, rng, tries=40):
+    """Random sequential placement: centres for as many of ``radii`` as fit, not overlapping each other.
+
+    ``inside(centre, radius)`` says whether a ball fits the region (the box
+    ``lo``-``hi`` bounds the draws); returns (centres, the indices placed).
+    """
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    placed, keep = [], []
+    for k, r in enumerate(radii):
+        for _ in range(tries):
+            c = rng.uniform(lo + r, hi - r)
+            if inside(c, r) and all(np.linalg.norm(c - q) >= r + rq for q, rq in placed):
+                placed.append((c, r))
+                keep.append(k)
+                break
+    return np.array([c for c, _ in placed]).reshape(-1, 3), keep
+
+
+class Feed:
+    """Rocks of the template with sizes uniform in ``size_m`` (1 +- ``size_spread``), placed at random.
+
+    ``meta`` = (periodic cell, meta_particles.Bonder) lets rocks become meta-particles; the bond
+    parameters come from ``p`` (``bond_strength_distribution``, ``bond_strength_cv``,
+    ``surface_protrusion``).
+    """
+
+    def __init__(self, p, template, mat, rng, meta=None):
+        self.p, self.template, self.mat, self.rng, self.meta = p, template, mat, rng, meta
+        rel = np.asarray(template["positions"])
+        self.extent = 2 * max(np.linalg.norm(rel, axis=1) + np.asarray(template["radii"]))  # per unit size
+        self.d_max = p["size_m"] * (1 + p["size_spread"])
+        self.spacing = 1.02 * self.extent * self.d_max  # room for the largest rock in any orientation
+        self.rocks = {}  # rock key -> (mass kg, member ids)
+        self.fed_mass = 0.0
+        self.meta_bonds = {}  # key of a meta-particle -> (sphere ids, bonds made)
+
+    def fill(self, inside, lo, hi, velocity, breakable_fraction=0.0, max_mass=float("inf"), tries=40):
+        """Add as many rocks as fit at random in the region (up to ``max_mass`` kg); their keys."""
+        p = self.p
+        volume = np.prod(np.subtract(hi, lo))
+        n = int(volume / (self.extent * p["size_m"]) ** 3 * 2) + 1  # more than can fit
+        sizes = p["size_m"] * self.rng.uniform(1 - p["size_spread"], 1 + p["size_spread"], n)
+        centres, keep = random_positions(inside, lo, hi, 0.51 * self.extent * sizes, self.rng, tries)
+        if not len(keep):
+            return []
+        return self.add(centres, sizes[keep], velocity, breakable_fraction, max_mass)
+
+    def add(self, centres, sizes, velocity, breakable_fraction=0.0, max_mass=float("inf")):
+        """Add rocks (clumps); that share of them at random become meta-particles at once. Their keys."""
+        ids, members = clump_templates.add_clumps(self.template, sizes, centres, self.rng, self.mat, velocity)
+        keys, hosts, mass = [], [], 0.0
+        for i, ms in zip(ids, members):
+            m = O.bodies[i].state.mass
+            if mass + m > max_mass and keys:
+                O.bodies.erase(i, True)
+                continue
+            mass += m
+            self.rocks[i] = (m, ms)
+            keys.append(i)
+            if self.meta is not None and self.rng.uniform() < breakable_fraction:
+                hosts.append(i)
+        self.fed_mass += mass
+        new = self.make_breakable(hosts)
+        return [new.get(k, k) for k in keys]
+
+    def make_breakable(self, keys):
+        """Replace these clump rocks by bonded meta-particles in their place; {old key: new key}."""
+        hosts = [k for k in keys if k in self.rocks and k not in self.meta_bonds]
+        if not hosts:
+            return {}
+        cell, bonder = self.meta
+        p = self.p
+        clusters = meta_particles.replace_hosts(hosts, cell, bonder, self.rng, p["bond_strength_distribution"],
+                                                p["bond_strength_cv"], p["surface_protrusion"])
+        renamed = {}
+        for host, cluster in zip(hosts, clusters):
+            mass, _ = self.rocks.pop(host)
+            self.rocks[cluster[0]] = (mass, cluster)
+            self.meta_bonds[cluster[0]] = (cluster, len(meta_particles.intact_bonds(cluster)))
+            renamed[host] = cluster[0]
+        return renamed
+
+    def positions(self):
+        """(keys, n x 3 centres, n speeds) of the rocks: clump centres, meta-particles' sphere means."""
+        ids = list(self.rocks)
+        pos = np.empty((len(ids), 3))
+        speed = np.empty(len(ids))
+        for k, i in enumerate(ids):
+            bodies = [O.bodies[j] for j in self.rocks[i][1]] if i in self.meta_bonds else [O.bodies[i]]
+            pos[k] = np.mean([[b.state.pos[a] for a in range(3)] for b in bodies], axis=0)
+            speed[k] = max(b.state.vel.norm() for b in bodies)
+        return ids, pos, speed
+
+    def erase(self, i):
+        _, ms = self.rocks.pop(i)
+        if i in self.meta_bonds:
+            for j in ms:
+                O.bodies.erase(j)
+        else:
+            O.bodies.erase(i, len(ms) > 1 or i not in ms)
+
+    def spheres(self):
+        """(n x 3 centres, radii) of every sphere of the rocks."""
+        c, r = [], []
+        for _, ms in self.rocks.values():
+            for j in ms:
+                b = O.bodies[j]
+                c.append((b.state.pos[0], b.state.pos[1], b.state.pos[2]))
+                r.append(b.shape.radius)
+        return np.asarray(c).reshape(-1, 3), np.asarray(r)
