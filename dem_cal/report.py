@@ -365,7 +365,7 @@ def expectation_table(study: Study, frame: pd.DataFrame) -> pd.DataFrame:
         x, response = spec["x"], spec["response"]
         means = ok.groupby(x)[response].apply(lambda v: float(np.nanmean(v.astype(float)))) if len(ok) else pd.Series()
         order = spec.get("order") or sorted(means.index)
-        levels = [v for v in order if v in means.index]
+        levels = [v for v in order if v in means.index and ("above" not in spec or v >= spec["above"] - 1e-12)]
         y = np.array([means[v] for v in levels])
         sign = 1 if spec["trend"] == "increasing" else -1
         steps = np.sign(np.diff(y)) * sign
@@ -374,7 +374,8 @@ def expectation_table(study: Study, frame: pd.DataFrame) -> pd.DataFrame:
         else:
             rho = float(spearmanr(np.arange(len(y)), y)[0]) if len(y) > 2 else float(np.sign(y[1] - y[0]))
             verdict = "holds" if np.all(steps > 0) else "mostly" if sign * rho >= 0.8 - 1e-9 else "does not hold"
-        rows.append({"expectation": f"{response} {spec['trend']} with {x}", "verdict": verdict,
+        where = f" above {spec['above']:g}" if "above" in spec else ""
+        rows.append({"expectation": f"{response} {spec['trend']} with {x}{where}", "verdict": verdict,
                      "Spearman rho": rho, **{f"{x}={v:g}" if not isinstance(v, str) else f"{x}={v}": yi
                                             for v, yi in zip(levels, y)}})
     return pd.DataFrame(rows)

@@ -176,8 +176,12 @@ STUDY_SCHEMA: dict[str, Any] = {
                             "response": {"type": "string"},
                             "trend": {"enum": ["increasing", "decreasing"]},
                             "order": {"type": "array", "minItems": 2, "items": {"type": ["string", "number"]},
-                                      "description": "the order of the parameter's values (needed for a choice "
-                                                     "parameter; numbers are sorted by value otherwise)"},
+                                      "description": "the parameter's values to compare, in the trend's order "
+                                                     "(needed for a choice or file parameter, two or more of its "
+                                                     "values; numbers are sorted by value otherwise)"},
+                            "above": {"type": "number",
+                                      "description": "judge only values of the parameter at or above this "
+                                                     "(a trend expected beyond a threshold, e.g. above a speed)"},
                         },
                     },
                 },
@@ -472,9 +476,11 @@ def _check_expectation(source: str, where: str, spec: dict, factor_names: set, c
                          f"conditions to show a trend.")
     if x not in factor_names and any(isinstance(v, str) for v in values):
         order = spec.get("order")
-        if not order or set(order) != values:
-            raise StudyError(source, f"{where}.order", f"{x!r} takes the values {sorted(values)}: list them all "
-                             f"in 'order' (the direction of the trend).")
+        if not order or not set(order) <= values or len(set(order)) < 2:
+            raise StudyError(source, f"{where}.order", f"{x!r} takes the values {sorted(values)}: list two or more "
+                             f"of them in 'order' (the direction of the trend).")
+        if "above" in spec:
+            raise StudyError(source, f"{where}.above", f"{x!r} is not a number: compare its values with 'order'.")
 
 TWO_LEVEL_DESIGNS = ("plackett_burman", "fractional_factorial", "full_factorial", "foldover")
 

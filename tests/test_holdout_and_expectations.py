@@ -1,6 +1,7 @@
 """Held-out conditions (predicted at verification, never calibrated on), the report's expectation
 checks, and the lab units of HPGR data.  Orchestration only: the fault-injection scene computes
 y = x^2 and simulates nothing."""
+import math
 import os
 import subprocess
 
@@ -110,6 +111,38 @@ def test_expectation_verdicts_from_the_level_means(tmp_path, fault_scenes):
     assert table["x=0.5"].iloc[0] == pytest.approx(1.1)
     monotone = pd.DataFrame([{"plan": "ff", "status": "ok", "x": x, "y": x * x} for x in (0.5, 1.0, 2.0)])
     assert list(expectation_table(study, monotone).verdict) == ["holds", "does not hold"]
+
+
+def test_an_expectation_above_a_threshold_judges_only_the_levels_beyond_it(tmp_path, fault_scenes):
+    """Capacity that rises with speed and then falls: 'decreasing above' the optimum holds, overall it does not."""
+    from dem_cal.report import expectation_table
+    from dem_cal.study import load_study
+
+    spec = {"expectations": [{"x": "x", "response": "y", "trend": "decreasing", "above": 1.0},
+                             {"x": "x", "response": "y", "trend": "decreasing"}]}
+    study = load_study(write_study(tmp_path, holdout_study(report=spec)))
+    rows = pd.DataFrame([{"plan": "ff", "status": "ok", "x": x, "y": y}
+                         for x, y in [(0.5, 1.0), (1.0, 3.0), (2.0, 2.5), (3.0, 2.0)]])
+    table = expectation_table(study, rows)
+    assert list(table.verdict) == ["holds", "does not hold"]
+    assert table.expectation.iloc[0] == "y decreasing with x above 1"
+    assert "x=0.5" not in table.columns or math.isnan(table["x=0.5"].iloc[0])
+
+
+def test_an_expectation_may_compare_some_values_of_a_choice(tmp_path):
+    from dem_cal.errors import StudyError
+    from dem_cal.study import load_study
+    import yaml
+    from conftest import ROOT
+
+    data = yaml.safe_load((ROOT / "examples" / "hpgr_cheek_plates.yaml").read_text())
+    data["report"]["expectations"][0]["order"] = ["open", "shut"]
+    with pytest.raises(StudyError, match=r"expectations\[0\].order.*list two or more of them"):
+        load_study(write_study(tmp_path, data), study_dir=tmp_path / "s")
+    data["report"]["expectations"][0]["order"] = ["cheek_plates", "open"]
+    data["report"]["expectations"][0]["above"] = 1.0
+    with pytest.raises(StudyError, match=r"expectations\[0\].above.*not a number"):
+        load_study(write_study(tmp_path, data), study_dir=tmp_path / "s")
 
 
 @pytest.mark.parametrize("unit, value, si", [("t/h", 36.0, 10.0), ("kWh/t", 1.0, 3600.0), ("N/mm^2", 2.0, 2.0e6),
