@@ -36,12 +36,14 @@ class QualityGateError(DemCalError):
 def _target_pairs(study: Study, holdout: bool = False) -> list[tuple]:
     """(target, condition name) for every target at each condition it applies to.
 
-    Held-out conditions count only with ``holdout`` (verification): they are predicted, not fitted.
+    Held-out conditions and check-only targets (``calibrate: false``) count only with ``holdout``
+    (verification): they are predicted, not fitted.
     """
     if not study.targets:
         raise StageOrderError(f"{study.path}: calibration needs 'targets' (lab values) in the study file.")
     names = [c.name for c in (study.conditions if holdout else study.design_conditions)]
-    return [(t, c) for t in study.targets for c in ([t.condition] if t.condition else names) if c in names]
+    return [(t, c) for t in study.targets if holdout or t.calibrate
+            for c in ([t.condition] if t.condition else names) if c in names]
 
 
 class Objectives:
@@ -248,7 +250,8 @@ def validate(study: Study, on_event=None) -> dict:
             y_sim = float(np.mean(sim)) if len(sim) else float("nan")
             checks[key] = {"y_ref": y_ref, "delta": delta, "y_sim_mean": y_sim,
                            "y_sim_runs": sim.tolist(), "y_sim_std": float(np.std(sim, ddof=1)) if len(sim) > 1 else None,
-                           "predicted": cal["picks"][name]["predicted"].get(key), "held_out": c in held_out,
+                           "predicted": cal["picks"][name]["predicted"].get(key),
+                           "held_out": c in held_out or not t.calibrate,
                            "congruent": bool(len(sim)) and bool(congruent(y_ref, y_sim, delta)),
                            "eps": float(abs(1 - y_sim / y_ref)) if len(sim) else None}
         planned = sum(1 for j in jobs if j[0] == p)

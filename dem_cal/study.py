@@ -238,6 +238,10 @@ STUDY_SCHEMA: dict[str, Any] = {
                                       "names: one target per condition, from the row of that condition"},
                     "scatter_column": {"type": "string", "description": "a column with the measured standard "
                                        "deviation (same unit); with tolerance_kind 'scatter'"},
+                    "calibrate": {"type": "boolean", "default": True,
+                                  "description": "false: a check only, never an objective (for a response the "
+                                                 "factors do not move); verification predicts it at every "
+                                                 "condition and reports it apart, like a held-out condition"},
                 },
             },
         },
@@ -275,6 +279,7 @@ class Target:
     tolerance: float | None
     tolerance_kind: str
     source: str
+    calibrate: bool = True  # False: checked at verification and reported apart, never an objective
 
 
 @dataclass
@@ -435,6 +440,8 @@ def load_study(path: str | os.PathLike, study_dir: str | os.PathLike | None = No
     executor = _check_executor(data.get("executor") or {})
     targets = [target for i, t in enumerate(data.get("targets") or [])
                for target in _load_targets(source, path.parent, i, t, responses, conditions)]
+    if targets and not any(t.calibrate for t in targets):
+        raise StudyError(source, "targets", "every target has 'calibrate: false': at least one must be calibrated on.")
     screening = {"plan": None, "level": 0.95, "min_active": 2, **(data.get("screening") or {})}
     two_level = [p["name"] for p in plans if is_two_level(p)]
     if screening["plan"] is not None and screening["plan"] not in two_level:
@@ -610,7 +617,7 @@ def _load_targets(source: str, base: Path, i: int, t: dict, responses: list[str]
         if not math.isfinite(t["value"]):
             raise StudyError(source, key + ".value", f"must be finite. Got {t['value']!r}.")
         return [Target(t["response"], t.get("condition"), (t["value"] * scale,), t.get("tolerance"), kind,
-                       "study file")]
+                       "study file", t.get("calibrate", True))]
     where = t.get("where") or {}
     rows = [(c.name, {**where, t["per_condition"]: c.name}) for c in conditions] if "per_condition" in t \
         else [(t.get("condition"), where)]
@@ -628,7 +635,7 @@ def _load_targets(source: str, base: Path, i: int, t: dict, responses: list[str]
             kind_used = kind
         if kind_used == "replicates" and len(values) < 2:
             raise StudyError(source, key + ".tolerance_kind", "'replicates' needs a lab file with two or more rows.")
-        out.append(Target(t["response"], condition, values, tol, kind_used, t["file"]))
+        out.append(Target(t["response"], condition, values, tol, kind_used, t["file"], t.get("calibrate", True)))
     return out
 
 

@@ -61,6 +61,26 @@ def test_held_out_conditions_are_predicted_not_calibrated_on(tmp_path, fault_sce
     assert "Predicted against measured" in html
 
 
+def test_a_check_only_target_is_not_an_objective_but_is_verified(tmp_path, fault_scenes):
+    """A target with calibrate: false (here one that would pull x to 1.0) leaves the calibration alone
+    and is checked at verification like a held-out one."""
+    from dem_cal.calibration import _target_pairs
+    from dem_cal.study import load_study
+
+    data = holdout_study(conditions=[{"name": "fit_here", "sleep_s": 0.0}])
+    data["targets"] = [data["targets"][0], {"response": "y", "condition": "fit_here", "value": 1.0, "unit": "-",
+                                            "tolerance_kind": "relative", "tolerance": 0.05, "calibrate": False}]
+    study = load_study(write_study(tmp_path, data))
+    assert [t.calibrate for t in study.targets] == [True, False]
+    assert [(t.values_si[0], c) for t, c in _target_pairs(study)] == [(1.44, "fit_here")]
+    assert len(_target_pairs(study, holdout=True)) == 2
+    data["targets"] = [data["targets"][1]]
+    from dem_cal.errors import StudyError
+
+    with pytest.raises(StudyError, match="targets.*at least one must be calibrated on"):
+        load_study(write_study(tmp_path, data))
+
+
 def test_a_study_needs_a_condition_that_is_not_held_out(tmp_path, fault_scenes):
     from dem_cal.errors import StudyError
     from dem_cal.study import load_study
