@@ -191,18 +191,23 @@ class MantleControl:
         return out
 
 
-def in_sector(c, r, k, z_lo, z_hi, r_in, r_out):
-    """Whether a ball of radius r at c lies inside the sector between two radii functions and heights."""
+def in_sector(c, r, k, z_lo, z_hi, inner, outer, margin):
+    """Whether a ball of radius r at c lies in the sector, between the heights, outside the ``inner``
+    and inside the ``outer`` (r, z) polylines and at least r (+ ``margin`` from the inner one) from
+    both: the distance is the profile's normal one, so a ball fits a sloping liner too."""
     az = math.atan2(c[1], c[0])
     rad = math.hypot(c[0], c[1])
     if abs(az) > k.phi / 2 or not (z_lo + r < c[2] < z_hi - r):
         return False
     if rad * math.sin(k.phi / 2 - abs(az)) < r:  # clear of the side walls
         return False
-    return r_in(c[2]) + r < rad < r_out(c[2]) - r
+    here = np.array([[rad, c[2]]])
+    if not np.interp(c[2], inner[:, 1], inner[:, 0], right=0.0) < rad < np.interp(c[2], outer[:, 1], outer[:, 0]):
+        return False
+    return (cc.distance_to_polyline(here, inner)[0] > r + margin and cc.distance_to_polyline(here, outer)[0] > r)
 
 
-def pieces_of(feed, key, bonds, rho):
+def pieces_of(feed, key, bonds):
     """The rock's pieces: one for a clump, the intact-bond components for a meta-particle (index lists)."""
     _, members = feed.rocks[key]
     if key not in feed.meta_bonds:
@@ -211,6 +216,35 @@ def pieces_of(feed, key, bonds, rho):
     edges = [(index[a], index[b]) for a, b in bonds if a in index and b in index]
     labels = meta_particles.components(len(members), edges)
     return [[members[n] for n in np.flatnonzero(labels == lab)] for lab in np.unique(labels)]
+
+
+def remove_leaks(feed, outside):
+    """Erase the rock spheres that got through a liner or wall (``outside(centre, radius)``); their mass (kg).
+
+    A kinematic mantle presses as hard as it must: a fragment jammed at the close side can be pushed
+    through the facets, and then nothing holds it.  Such spheres are counted, not left to fly about.
+    """
+    lost = 0.0
+    for key in list(feed.rocks):
+        mass, members = feed.rocks[key]
+        bodies = [(j, O.bodies[j]) for j in members]
+        out = [j for j, b in bodies if outside(b.state.pos, b.shape.radius)]
+        if not out:
+            continue
+        if key not in feed.meta_bonds:  # a clump goes whole
+            lost += mass
+            feed.erase(key)
+            continue
+        gone = sum(O.bodies[j].state.mass for j in out)
+        for j in out:
+            O.bodies.erase(j)
+        lost += gone
+        left = [j for j in members if j not in out]
+        if left:
+            feed.rocks[key] = (mass - gone, left)
+        else:
+            feed.rocks.pop(key)
+    return lost
 
 
 def sphere_state(ids):
@@ -254,7 +288,7 @@ def simulate(ctx):
     bonder = meta_particles.Bonder(jcf, ig2, aabb, E, p["stiffness_ratio"], mu(p["friction_pp"]), p["density_kg_m3"],
                                    p["bond_tensile_strength_Pa"], p["bond_shear_ratio"] * p["bond_tensile_strength_Pa"],
                                    p["interaction_range"])
-    feed = rock_feed.Feed(p, template, O.materials[rock], rng, (cell, bonder))
+    feed = rock_feed.Feed(p, template, O.materials[rock], rng, (cell, bonder), one_by_one=True)
     with ctx.timer("build_s"):
         mantle_id, members = build_chamber(k, p, O.materials[liner], O.materials[side])
     control = MantleControl(k, p, mantle_id, members)
@@ -273,14 +307,34 @@ def simulate(ctx):
     z_top = float(k.concave[-1, 1])
     z_hop = z_top + p["hopper_height_m"]
     r_conc = lambda z: float(np.interp(z, k.concave[:, 1], k.concave[:, 0]))  # noqa: E731
-    r_mant = lambda z: float(np.interp(z, k.mantle_capped[:, 1], k.mantle_capped[:, 0], right=0.0)) + k.gamma * (k.pivot[2] - z)  # noqa: E731
+    inner = cc.refine(k.mantle_capped, 40)
+    outer = np.vstack([cc.refine(k.concave, 40), (k.concave[-1, 0], z_hop + 1.0)])  # the concave, then the hopper wall
+    tilt_margin = k.gamma * k.pivot[2]  # how far the leaning mantle reaches beyond its profile
     r_out = float(np.max(k.concave[:, 0]))
     half = r_out * math.sin(k.phi / 2)
     box = ((0.0, -half, float(k.mantle[0, 1])), (r_out, half, z_hop))
     health_box = ((-r_out - 0.05, -r_out - 0.05, k.concave[0, 1] - 0.5), (r_out + 0.05, r_out + 0.05, z_hop + 0.5))
-    chamber = lambda c, r: in_sector(c, r, k, k.mantle[0, 1], z_hop, r_mant, lambda z: r_conc(min(z, z_top)))  # noqa: E731
-    hopper = lambda c, r: in_sector(c, r, k, z_hop - 2.5 * feed.spacing, z_hop, lambda z: 0.0, lambda z: r_conc(z_top))  # noqa: E731
+    chamber = lambda c, r: in_sector(c, r, k, k.mantle[0, 1], z_hop, inner, outer, tilt_margin)  # noqa: E731
+    hopper = lambda c, r: in_sector(c, r, k, z_hop - 2.5 * feed.spacing, z_hop, inner, outer, tilt_margin)  # noqa: E731
     share = k.phi / (2 * math.pi)  # the sector's share of the machine
+    r_foot = lambda z: float(np.interp(z, k.mantle_capped[:, 1], k.mantle_capped[:, 0], left=np.nan, right=0.0)) - k.gamma * (k.pivot[2] - z)  # noqa: E731
+
+    leaks = {"inside_mantle": 0, "beyond_concave": 0, "past_side_wall": 0, "above_hopper": 0}
+    leak_log = []  # the first leaks: where, when, centre
+
+    def leaked(c, r):
+        """Through a liner or a wall: surely inside the mantle, beyond the concave or hopper, a side wall or the top."""
+        rad, az = math.hypot(c[0], c[1]), abs(math.atan2(c[1], c[0]))
+        where = [k.mantle[0, 1] < c[2] and rad < r_foot(c[2]) - r,
+                 rad > r_conc(min(max(c[2], k.concave[0, 1]), z_top)) + r and c[2] > k.concave[0, 1],
+                 az > k.phi / 2 and rad * math.sin(az - k.phi / 2) > r, c[2] > z_hop + 0.02]
+        for name, hit in zip(leaks, where):
+            if hit:
+                leaks[name] += 1
+                if len(leak_log) < 30:
+                    leak_log.append((name, round(O.time, 4), [round(float(v), 4) for v in c]))
+                return True
+        return False
     breakable_at_fill = 1.0 if (p["replacement"] == "at_time" and p["replace_time_s"] <= 0) else 0.0
     with ctx.timer("build_s"):
         feed.fill(chamber, box[0], box[1], (0, 0, 0), breakable_at_fill, tries=400)
@@ -296,11 +350,13 @@ def simulate(ctx):
     rows, kin_rows = [], []
     replaced_all = p["replacement"] == "at_time" and p["replace_time_s"] <= 0
     owed = 0.0
+    lost_mass = 0.0
     rock_mass = p["density_kg_m3"] * math.pi / 6 * p["size_m"] ** 3  # size_m is the equivalent-volume diameter
     max_spheres = 0
     with ctx.timer("stepping_s"):
         while O.time < p["max_time_s"]:
             scene_kit.advance(sample_steps)
+            lost_mass += remove_leaks(feed, leaked)
             keys, pos, speed = feed.positions()
             if len(pos) and not (np.all(np.isfinite(pos)) and np.all(np.isfinite(speed))):
                 raise SceneFailure("exploded", "a rock has a non-finite position or velocity at step %d" % O.iter)
@@ -334,7 +390,7 @@ def simulate(ctx):
                 if lowest >= z_out:
                     continue
                 left = []
-                for piece in pieces_of(feed, key, bonds, p["density_kg_m3"]):
+                for piece in pieces_of(feed, key, bonds):
                     centres, radii, masses = sphere_state(piece)
                     if centres[:, 2].mean() >= z_out and key in feed.meta_bonds:
                         left += piece
@@ -362,7 +418,8 @@ def simulate(ctx):
             # feed at the set rate into the hopper, while it is not full
             owed += p["feed_rate_kg_s"] * share * sample_steps * O.dt
             keys, pos, _ = feed.positions()
-            full = np.sum(pos[:, 2] > z_hop - 2.5 * feed.spacing) > 0 if len(pos) else False
+            # full while a rock could reach into the fill zone: new rocks must not overlap old ones
+            full = bool(np.any(pos[:, 2] > z_hop - 3.05 * feed.spacing)) if len(pos) else False
             if owed > rock_mass and not full:
                 fraction = 1.0 if replaced_all else 0.0
                 before = feed.fed_mass
@@ -385,8 +442,12 @@ def simulate(ctx):
                                  math.atan2(-a_now[1], -a_now[0])))
             if O.iter % 500 < sample_steps:
                 scene_kit.check_health(health_box[0], health_box[1], p["max_speed_m_s"])
-    return respond(ctx, p, k, np.array(rows), np.array(kin_rows), product, residence, break_z, bonds_made, feed,
-                   share, max_spheres, len(replaced_at))
+    out = respond(ctx, p, k, np.array(rows), np.array(kin_rows), product, residence, break_z, bonds_made, feed,
+                  share, max_spheres, len(replaced_at))
+    out["responses"]["lost_mass_fraction"] = lost_mass / feed.fed_mass if feed.fed_mass else 0.0
+    out["diagnostics"]["leaked_spheres"] = leaks
+    out["diagnostics"]["first_leaks"] = leak_log
+    return out
 
 
 def respond(ctx, p, k, rows, kin, product, residence, break_z, bonds_made, feed, share, max_spheres, replaced):
@@ -451,7 +512,8 @@ def respond(ctx, p, k, rows, kin, product, residence, break_z, bonds_made, feed,
         "css_kinematic_m": close, "oss_kinematic_m": open_, "css_measured_m": css_meas, "oss_measured_m": oss_meas,
         "nutation_angle_rad": k.gamma, "mantle_lift_m": k.lift,
         "mantle_spin_Hz": float(rows[-1, 10]) / (2 * math.pi),
-        "replaced_rocks": float(replaced), "max_spheres": float(max_spheres),
+        "replaced_rocks": float(replaced), "too_small_rocks": float(len(feed.too_small)),
+        "max_spheres": float(max_spheres),
         "discharged_pieces": float(len(product)),
     }
     ctx.add_series("machine", ["time_s", "discharged_mass_kg", "fed_mass_kg", "chamber_mass_kg", "intact_bonds",

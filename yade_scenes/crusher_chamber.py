@@ -93,7 +93,7 @@ def mantle_surface(profile, theta):
                             np.repeat(z, len(theta))])
 
 
-def _distance_to_polyline(points_rz, polyline):
+def distance_to_polyline(points_rz, polyline):
     """Distance of (r, z) points to a polyline (m), point by point."""
     a, b = polyline[:-1], polyline[1:]
     ab = b - a
@@ -120,7 +120,7 @@ def gap_at(mantle, concave, pivot_z, gamma, close_azimuth, azimuth, window=0.004
         rz = rz[(rz[:, 1] >= z_range[0]) & (rz[:, 1] <= z_range[1])]
     if len(rz) == 0:
         raise ValueError("no mantle point near azimuth %.3f rad: the tilt %.3g rad is too large" % (azimuth, gamma))
-    return float(_distance_to_polyline(rz, refine(concave, 150)).min())
+    return float(distance_to_polyline(rz, refine(concave, 150)).min())
 
 
 def refine(profile, n):

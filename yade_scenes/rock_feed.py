@@ -34,11 +34,14 @@ class Feed:
 
     ``meta`` = (periodic cell, meta_particles.Bonder) lets rocks become meta-particles; the bond
     parameters come from ``p`` (``bond_strength_distribution``, ``bond_strength_cv``,
-    ``surface_protrusion``).
+    ``surface_protrusion``).  ``one_by_one``: each rock is bonded in its own step, and a rock too
+    small to hold one fraction sphere stays a clump (remembered in ``too_small``, not tried again);
+    otherwise such a rock is an error.
     """
 
-    def __init__(self, p, template, mat, rng, meta=None):
+    def __init__(self, p, template, mat, rng, meta=None, one_by_one=False):
         self.p, self.template, self.mat, self.rng, self.meta = p, template, mat, rng, meta
+        self.one_by_one = one_by_one
         rel = np.asarray(template["positions"])
         self.extent = 2 * max(np.linalg.norm(rel, axis=1) + np.asarray(template["radii"]))  # per unit size
         self.d_max = p["size_m"] * (1 + p["size_spread"])
@@ -46,6 +49,7 @@ class Feed:
         self.rocks = {}  # rock key -> (mass kg, member ids)
         self.fed_mass = 0.0
         self.meta_bonds = {}  # key of a meta-particle -> (sphere ids, bonds made)
+        self.too_small = set()  # clumps that cannot hold one fraction sphere (with one_by_one)
 
     def fill(self, inside, lo, hi, velocity, breakable_fraction=0.0, max_mass=float("inf"), tries=40):
         """Add as many rocks as fit at random in the region (up to ``max_mass`` kg); their keys."""
@@ -78,15 +82,22 @@ class Feed:
 
     def make_breakable(self, keys):
         """Replace these clump rocks by bonded meta-particles in their place; {old key: new key}."""
-        hosts = [k for k in keys if k in self.rocks and k not in self.meta_bonds]
+        hosts = [k for k in keys if k in self.rocks and k not in self.meta_bonds and k not in self.too_small]
         if not hosts:
             return {}
         cell, bonder = self.meta
         p = self.p
-        clusters = meta_particles.replace_hosts(hosts, cell, bonder, self.rng, p["bond_strength_distribution"],
-                                                p["bond_strength_cv"], p["surface_protrusion"])
+        args = (cell, bonder, self.rng, p["bond_strength_distribution"], p["bond_strength_cv"], p["surface_protrusion"])
+        pairs = []
+        for batch in ([[h] for h in hosts] if self.one_by_one else [hosts]):
+            try:
+                pairs += zip(batch, meta_particles.replace_hosts(batch, *args))
+            except ValueError:  # raised before the host was touched
+                if not self.one_by_one:
+                    raise
+                self.too_small.update(batch)
         renamed = {}
-        for host, cluster in zip(hosts, clusters):
+        for host, cluster in pairs:
             mass, _ = self.rocks.pop(host)
             self.rocks[cluster[0]] = (mass, cluster)
             self.meta_bonds[cluster[0]] = (cluster, len(meta_particles.intact_bonds(cluster)))
