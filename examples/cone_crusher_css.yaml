@@ -1,14 +1,10 @@
 # Cone crusher section: two close side settings (8 and 12 mm; throw 6 mm, 8 Hz, new liners).  The
-# smaller CSS should give the finer product.  Test fidelity (60 degree sector), 0.4 s simulated.
+# smaller CSS should give the finer product.  Test fidelity (60 degree sector, 0.35 s simulated).
 #   dem-cal all examples/cone_crusher_css.yaml
 name: cone_crusher_css
 description: Product size, capacity and power at two close side settings.
 scene: cone_crusher
 fidelity: test
-
-fixed:
-  max_time_s: 0.4
-  steady_start_s: 0.2
 
 factors:
   - {name: css_m, low: 0.008, high: 0.012, unit: m}

@@ -2,16 +2,12 @@
 # 10.0 mm), worn by up to 4 mm in the lower chamber (the CSS opens to 11.8 mm), and worn with the
 # CSS compensated (the worn concave lowered 6.5 mm, what raising the mantle does).  Capacity and
 # bond breakage rate for each.  Expectations: the worn chamber passes more and coarser material than
-# the new one; compensating the CSS makes the product finer again.  Test fidelity, 0.4 s, at 6 and 10 Hz.
+# the new one; compensating the CSS makes the product finer again.  Test fidelity (0.35 s), at 8 and 12 Hz.
 #   dem-cal all examples/cone_crusher_liner_wear.yaml
 name: cone_crusher_liner_wear
 description: Capacity, breakage rate and product for new, worn and compensated concaves.
 scene: cone_crusher
 fidelity: test
-
-fixed:
-  max_time_s: 0.4
-  steady_start_s: 0.2
 
 conditions:
   - {name: new, concave_profile: lab_concave_new.csv}
@@ -19,13 +15,13 @@ conditions:
   - {name: worn_compensated, concave_profile: lab_concave_worn_compensated.csv}
 
 factors:
-  - {name: eccentric_frequency_Hz, low: 6.0, high: 10.0, unit: Hz}
+  - {name: eccentric_frequency_Hz, low: 8.0, high: 12.0, unit: Hz}
 
 responses: [capacity_kg_s, capacity_t_h, bond_breakage_rate_1_s, broken_bond_fraction, product_p50_m, product_p80_m,
             power_W, specific_energy_J_kg, css_kinematic_m, mass_in_chamber_kg]
 
 plans:
-  - {name: two_speeds, design: full_factorial, levels: 2}   # 6 and 10 Hz for each concave
+  - {name: two_speeds, design: full_factorial, levels: 2}   # 8 and 12 Hz for each concave
 
 seed: 5
 executor: {kind: local, jobs: 2, threads_per_job: 1, timeout_s: 3600, retries: 0}

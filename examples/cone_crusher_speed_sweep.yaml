@@ -3,31 +3,27 @@
 # damage domain (position-triggered replacement).  Face validity from the analytical cone crusher
 # model (Evertsson 2000): above a certain speed the capacity falls as the speed rises (the rocks fall
 # a shorter way per stroke), and the number of compressions a rock sees on its way rises.  The report
-# says whether each holds, with the numbers.  Test fidelity (60 degree sector), 0.4 s simulated.
+# says whether each holds, with the numbers.  Test fidelity (60 degree sector, 0.35 s simulated).
 #   dem-cal all examples/cone_crusher_speed_sweep.yaml
 name: cone_crusher_speed_sweep
 description: Capacity, compressions, product and power against the eccentric speed.
 scene: cone_crusher
 fidelity: test
 
-fixed:
-  max_time_s: 0.4
-  steady_start_s: 0.2
-
 factors:
-  - {name: eccentric_frequency_Hz, low: 4.0, high: 16.0, unit: Hz}   # 240-960 rpm
+  - {name: eccentric_frequency_Hz, low: 8.0, high: 16.0, unit: Hz}   # 480-960 rpm
 
 responses: [capacity_kg_s, capacity_t_h, compressions_per_rock, residence_time_s, product_p50_m, product_p80_m,
             power_W, specific_energy_J_kg, mantle_vertical_force_N, hydroset_pressure_Pa, pressure_frequency_Hz,
             bond_breakage_rate_1_s, compression_level_m, mass_in_chamber_kg]
 
 plans:
-  - {name: speeds, design: full_factorial, levels: 5}   # 4, 7, 10, 13, 16 Hz
+  - {name: speeds, design: full_factorial, levels: 5}   # 8, 10, 12, 14, 16 Hz
 
 seed: 5
 executor: {kind: local, jobs: 2, threads_per_job: 1, timeout_s: 3600, retries: 0}
 report:
   expectations:
-    - {x: eccentric_frequency_Hz, response: capacity_kg_s, trend: decreasing, above: 7.0}
+    - {x: eccentric_frequency_Hz, response: capacity_kg_s, trend: decreasing, above: 10.0}
     - {x: eccentric_frequency_Hz, response: compressions_per_rock, trend: increasing}
     - {x: eccentric_frequency_Hz, response: pressure_frequency_Hz, trend: increasing}

@@ -338,7 +338,6 @@ def simulate(ctx):
     breakable_at_fill = 1.0 if (p["replacement"] == "at_time" and p["replace_time_s"] <= 0) else 0.0
     with ctx.timer("build_s"):
         feed.fill(chamber, box[0], box[1], (0, 0, 0), breakable_at_fill, tries=400)
-    fed = [feed.fed_mass]
 
     sample_steps = max(1, int(round(p["sample_interval_s"] / O.dt)))
     z_out = p["discharge_level_m"]
@@ -453,7 +452,11 @@ def simulate(ctx):
 def respond(ctx, p, k, rows, kin, product, residence, break_z, bonds_made, feed, share, max_spheres, replaced):
     """Steady-window responses and the series."""
     t = rows[:, 0]
-    steady = t >= p["steady_start_s"]
+    # the window is a whole number of eccentric cycles ending at the last sample: the mantle loads and
+    # unloads the bed once per cycle, and a part cycle weighs one of the two
+    cycles = int(math.floor((t[-1] - p["steady_start_s"]) * p["eccentric_frequency_Hz"] + 1e-9))
+    start = t[-1] - cycles / p["eccentric_frequency_Hz"] if cycles >= 1 else p["steady_start_s"]
+    steady = t >= start - 1e-12
     if steady.sum() < 3:
         raise SceneFailure("bad_params", "max_time_s %.3g leaves fewer than three samples after steady_start_s %.3g"
                            % (p["max_time_s"], p["steady_start_s"]))
@@ -466,7 +469,7 @@ def respond(ctx, p, k, rows, kin, product, residence, break_z, bonds_made, feed,
     freq = cc.dominant_frequency(t[moving], rows[moving, 9])
     # new bonds come in with every replaced rock, so the rate is the slope of the bonds broken so far
     bonds_rate = cc.slope(ts, rows[steady, 5])
-    in_window = [x for x in product if x[0] >= p["steady_start_s"]] or product
+    in_window = [x for x in product if x[0] >= start] or product
     sizes = np.array([x[2] for x in in_window])
     masses = np.array([x[1] for x in in_window])
 
@@ -477,7 +480,7 @@ def respond(ctx, p, k, rows, kin, product, residence, break_z, bonds_made, feed,
         cum = np.cumsum(masses[order]) / masses.sum()
         return float(np.interp(q, cum, sizes[order]))
 
-    zb = np.array([z for tb, z in break_z if tb >= p["steady_start_s"]] or [z for _, z in break_z])
+    zb = np.array([z for tb, z in break_z if tb >= start] or [z for _, z in break_z])
     if len(zb):
         hist, edges = np.histogram(zb, bins=np.linspace(k.concave[0, 1], k.concave[-1, 1], 16))
         level = float(0.5 * (edges[np.argmax(hist)] + edges[np.argmax(hist) + 1]))
@@ -495,6 +498,7 @@ def respond(ctx, p, k, rows, kin, product, residence, break_z, bonds_made, feed,
     responses = {
         "capacity_kg_s": capacity, "capacity_t_h": capacity * 3.6,
         "capacity_window_start_s": float(ts[0]), "capacity_window_end_s": float(ts[-1]),
+        "steady_cycles": float(cycles),
         "product_p50_m": percentile(0.5), "product_p80_m": percentile(0.8),
         "product_passing_css": float(masses[sizes <= p["css_m"]].sum() / masses.sum()) if len(masses) else float("nan"),
         "product_bonded_fraction": float(masses[np.array([x[3] for x in in_window], bool)].sum() / masses.sum())
