@@ -185,3 +185,38 @@ def test_breakable_rocks_break_in_the_nip(tmp_path):
     assert r["working_gap_m"] > 0.009 and r["mass_flow_kg_s"] > 0
     # meta-particles that went through the gap lost some of their bonds
     assert 0 < r["broken_bond_fraction"] < 1
+
+
+@requires_yade
+@pytest.mark.yade
+def test_the_conical_damage_contact_crushes_where_hertz_stays_elastic():
+    """A rock sphere of the scene's material pressed 0.2 mm onto a roll facet and back: Hertz-Mindlin gives
+    the overlap back; the conical damage model keeps most of it (the asperity crushed) at a lower force."""
+    import json
+    import subprocess
+
+    script = ROOT / "tests" / "yade_checks" / "contact_yield.py"
+    out = {}
+    for model in ("hertz_mindlin", "conical_damage"):
+        run = subprocess.run(["/usr/bin/python3", str(script), model, "3.0e8"], capture_output=True, text=True,
+                             timeout=300)
+        assert run.returncode == 0, run.stderr[-2000:]
+        out[model] = json.loads(run.stdout.strip().splitlines()[-1])
+    assert abs(out["hertz_mindlin"]["residual_overlap_m"]) < 2e-6
+    assert out["conical_damage"]["residual_overlap_m"] > 0.5 * 2e-4
+    assert 0 < out["conical_damage"]["peak_force_N"] < 0.5 * out["hertz_mindlin"]["peak_force_N"]
+
+
+@requires_yade
+@pytest.mark.yade
+@pytest.mark.slow
+def test_a_short_run_with_conical_damage_contacts_passes_material(tmp_path):
+    from dem_cal.trying import try_scene
+
+    out = try_scene("hpgr", {"max_time_s": 0.22, "steady_start_s": 0.14, "contact_model": "conical_damage",
+                             "contact_yield_stress_Pa": 3.0e8}, "test", 2, tmp_path, 1200)
+    assert out["status"] == "ok", out.get("reason")
+    r = out["responses"]
+    assert r["mass_flow_kg_s"] > 0 and r["working_gap_m"] > 0.009
+    assert math.isfinite(r["power_W"]) and r["power_W"] > 0 and r["pressing_force_N"] > 0
+    assert r["ejected_mass_fraction"] < 0.05

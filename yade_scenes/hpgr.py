@@ -25,9 +25,10 @@ z up; the roll centres lie at z = 0 (the neutral line); gravity -z.
   the start; whenever the bed surface falls below ``feed_height_m`` above the
   neutral line a layer of rocks is added above it.  Rocks are multisphere
   clumps of ``shape_stl`` (clump_templates), sizes uniform in
-  ``size_m`` (1 +- ``size_spread``); with ``breakable_fraction`` > 0 that share of
+  ``size_m`` (1 +- ``size_spread``) (rock_feed); with ``breakable_fraction`` > 0 that share of
   the fed rocks become bonded meta-particles (meta_particles, JCFpm law
-  inside them, Hertz-Mindlin elsewhere).  Rocks are counted through the gap
+  inside them, Hertz-Mindlin elsewhere).  ``contact_model`` = ``conical_damage`` makes the
+  rocks' contacts crush above a contact stress (YADE's FrictMatCDM): a compacting bed.  Rocks are counted through the gap
   when their centre falls below the neutral line by a rock size (bypass:
   outside the roll ends) and erased further down.
 - **Responses** (steady window: from ``steady_start_s`` to the end): working
@@ -46,6 +47,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(sys.argv[0])))
 import clump_templates  # noqa: E402
 import hpgr_machine  # noqa: E402
 import meta_particles  # noqa: E402
+import rock_feed  # noqa: E402
 import scene_kit  # noqa: E402
 from scene_kit import O, SceneFailure  # noqa: E402
 
@@ -53,6 +55,19 @@ import numpy as np  # noqa: E402
 
 SHAPES_DIR = os.path.join(os.path.dirname(os.path.abspath(sys.argv[0])), "shapes")
 EDGES = ("slice", "cheek_plates", "open", "dam_rings")
+CONTACT_MODELS = ("hertz_mindlin", "conical_damage")
+
+
+def rock_material(p: dict):
+    """The rocks' material: Hertz-Mindlin, or Harkness's conical damage model (asperities crush above a
+    contact stress, so a loaded bed compacts and dissipates instead of storing the roll force elastically)."""
+    from yade.wrapper import FrictMat, FrictMatCDM
+    common = dict(young=p["young_modulus_Pa"], poisson=p["poisson_ratio"], density=p["density_kg_m3"],
+                  frictionAngle=math.atan(p["friction_pp"]))
+    if p["contact_model"] == "hertz_mindlin":
+        return FrictMat(**common)
+    return FrictMatCDM(sigmaMax=p["contact_yield_stress_Pa"], alpha=p["asperity_cone_angle_rad"], c1=0.0, c2=0.0,
+                       **common)
 
 
 class Machine:
@@ -146,101 +161,6 @@ def build_machine(m, p, roll_mat, side_mat, z_top, d_max):
         O.bodies[ring_clump].state.blockedDOFs = "xyzXYZ"  # turns with the fixed roll, about its centroid
         return fixed, floating, ring_clump
     return fixed, floating, None
-
-
-def random_positions(inside, lo, hi, radii, rng, tries=40):
-    """Random sequential placement: centres for as many of ``radii`` as fit, not overlapping each other.
-
-    ``inside(centre, radius)`` says whether a ball fits the region (the box
-    ``lo``-``hi`` bounds the draws); returns (centres, the indices placed).
-    """
-    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
-    placed, keep = [], []
-    for k, r in enumerate(radii):
-        for _ in range(tries):
-            c = rng.uniform(lo + r, hi - r)
-            if inside(c, r) and all(np.linalg.norm(c - q) >= r + rq for q, rq in placed):
-                placed.append((c, r))
-                keep.append(k)
-                break
-    return np.array([c for c, _ in placed]).reshape(-1, 3), keep
-
-
-class Feed:
-    """Rocks of the template with sizes from the feed distribution, placed at random; some become meta-particles.
-
-    A meta-particle is one rock (keyed by its first sphere) whose position is its spheres' mean,
-    so its fragments are counted and erased together.
-    """
-
-    def __init__(self, p, template, mat, rng, meta=None):
-        self.p, self.template, self.mat, self.rng, self.meta = p, template, mat, rng, meta
-        rel = np.asarray(template["positions"])
-        self.extent = 2 * max(np.linalg.norm(rel, axis=1) + np.asarray(template["radii"]))  # per unit size
-        self.d_max = p["size_m"] * (1 + p["size_spread"])
-        self.spacing = 1.02 * self.extent * self.d_max  # room for the largest rock in any orientation
-        self.rocks = {}  # body id -> (mass kg, member ids)
-        self.fed_mass = 0.0
-        self.meta_bonds = {}  # first sphere id of a meta-particle -> (sphere ids, bonds)
-
-    def fill(self, inside, lo, hi, velocity):
-        """Add as many rocks as fit at random in the region (``random_positions``); how many were added."""
-        p = self.p
-        volume = np.prod(np.subtract(hi, lo))
-        n = int(volume / (self.extent * p["size_m"]) ** 3 * 2) + 1  # more than can fit
-        sizes = p["size_m"] * self.rng.uniform(1 - p["size_spread"], 1 + p["size_spread"], n)
-        centres, keep = random_positions(inside, lo, hi, 0.51 * self.extent * sizes, self.rng)
-        if len(keep):
-            self.add(centres, sizes[keep], velocity)
-        return len(keep)
-
-    def add(self, centres, sizes, velocity):
-        p = self.p
-        ids, members = clump_templates.add_clumps(self.template, sizes, centres, self.rng, self.mat, velocity)
-        self.fed_mass += sum(O.bodies[i].state.mass for i in ids)
-        hosts = []
-        for i, ms in zip(ids, members):
-            if self.meta is not None and self.rng.uniform() < p["breakable_fraction"]:
-                hosts.append(i)
-            else:
-                self.rocks[i] = (O.bodies[i].state.mass, ms)
-        if hosts:
-            cell, bonder = self.meta
-            for cluster in meta_particles.replace_hosts(hosts, cell, bonder, self.rng, p["bond_strength_distribution"],
-                                                        p["bond_strength_cv"], p["surface_protrusion"]):
-                bonds = meta_particles.intact_bonds(cluster)
-                mass = sum(O.bodies[i].state.mass for i in cluster)
-                self.rocks[cluster[0]] = (mass, cluster)
-                self.meta_bonds[cluster[0]] = (cluster, len(bonds))
-
-    def positions(self):
-        """(ids, n x 3 centres, n speeds) of the rocks: clump centres, meta-particles' sphere means."""
-        ids = list(self.rocks)
-        pos = np.empty((len(ids), 3))
-        speed = np.empty(len(ids))
-        for k, i in enumerate(ids):
-            bodies = [O.bodies[j] for j in self.meta_bonds[i][0]] if i in self.meta_bonds else [O.bodies[i]]
-            pos[k] = np.mean([[b.state.pos[a] for a in range(3)] for b in bodies], axis=0)
-            speed[k] = max(b.state.vel.norm() for b in bodies)
-        return ids, pos, speed
-
-    def erase(self, i):
-        _, ms = self.rocks.pop(i)
-        if i in self.meta_bonds:
-            for j in ms:
-                O.bodies.erase(j)
-        else:
-            O.bodies.erase(i, len(ms) > 1 or i not in ms)
-
-    def spheres(self):
-        """(n x 3 centres, radii) of every sphere of the rocks."""
-        c, r = [], []
-        for _, ms in self.rocks.values():
-            for j in ms:
-                b = O.bodies[j]
-                c.append((b.state.pos[0], b.state.pos[1], b.state.pos[2]))
-                r.append(b.shape.radius)
-        return np.asarray(c).reshape(-1, 3), np.asarray(r)
 
 
 def flake_solid_fraction(m, gap, centres, radii, rng, points=3000):
@@ -359,8 +279,9 @@ def simulate(ctx):
         with ctx.timer("packing_cell_s"):
             cell = meta_particles.periodic_cell(p["fraction_radius_m"], 1.0, 0.0, 0.2, int(p["cell_spheres"]), ctx.seed)
     mu = math.atan
-    rock = O.materials.append(FrictMat(young=p["young_modulus_Pa"], poisson=p["poisson_ratio"],
-                                       density=p["density_kg_m3"], frictionAngle=mu(p["friction_pp"])))
+    if p["contact_model"] not in CONTACT_MODELS:
+        raise SceneFailure("bad_params", "contact_model must be one of %s" % (CONTACT_MODELS,))
+    rock = O.materials.append(rock_material(p))
     roll_mat = O.materials.append(FrictMat(young=p["young_modulus_Pa"], poisson=p["poisson_ratio"],
                                            density=7800.0, frictionAngle=mu(p["friction_pw"])))
     side = O.materials.append(FrictMat(young=p["young_modulus_Pa"], poisson=p["poisson_ratio"],
@@ -375,6 +296,13 @@ def simulate(ctx):
     ig2 = Ig2_Sphere_Sphere_ScGeom()
     aabb = Bo1_Sphere_Aabb()
     ip2s, law2s = [mindlin], [Law2_ScGeom_MindlinPhys_Mindlin(includeMoment=p["rolling_friction"] > 0)]
+    if p["contact_model"] == "conical_damage":  # every rock contact (with rocks, rolls, walls) yields at the cap
+        from yade.wrapper import (Ip2_FrictMat_FrictMatCDM_MindlinPhysCDM, Ip2_FrictMatCDM_FrictMatCDM_MindlinPhysCDM,
+                                  Law2_ScGeom_MindlinPhysCDM_HertzMindlinCDM)
+        friction = mindlin.frictAngle
+        ip2s[:0] = [Ip2_FrictMatCDM_FrictMatCDM_MindlinPhysCDM(frictAngle=friction),
+                    Ip2_FrictMat_FrictMatCDM_MindlinPhysCDM(frictAngle=friction)]
+        law2s.insert(0, Law2_ScGeom_MindlinPhysCDM_HertzMindlinCDM())
     meta = None
     r_min = r_member
     if cell is not None:
@@ -387,7 +315,7 @@ def simulate(ctx):
         meta = (cell, bonder)
         r_min = min(r_min, float(np.min(cell[1])))
 
-    feed = Feed(p, template, O.materials[rock], rng, meta)
+    feed = rock_feed.Feed(p, template, O.materials[rock], rng, meta)
     zf = p["feed_height_m"]
     z_top = zf + 4 * feed.spacing
     with ctx.timer("build_s"):
@@ -413,7 +341,8 @@ def simulate(ctx):
         return abs(c[0]) + r < float(m.half_width(min(c[2], zf), m.s0)) and c[2] - r > 0
 
     with ctx.timer("build_s"):
-        feed.fill(in_wedge, (-half_chute, 0.0, 0.0), (half_chute, m.w, z_insert + feed.spacing), (0, 0, 0))
+        feed.fill(in_wedge, (-half_chute, 0.0, 0.0), (half_chute, m.w, z_insert + feed.spacing), (0, 0, 0),
+                  p["breakable_fraction"])
     z_count = -feed.d_max  # through the gap (or past the ends) once the centre is a rock size below the line
     z_erase = -max(0.1, 4 * feed.d_max)
     feed_lo, feed_hi = (-half_chute, 0.0, z_insert), (half_chute, m.w, z_insert + 2 * feed.spacing)
@@ -464,7 +393,7 @@ def simulate(ctx):
             # choke feeding: a new batch above the bed whenever its surface is below the feed height
             top = float(pos[pos[:, 2] > 0, 2].max()) if len(pos) and np.any(pos[:, 2] > 0) else 0.0
             if top < zf:
-                feed.fill(lambda c, r: True, feed_lo, feed_hi, (0, 0, -m.u))
+                feed.fill(lambda c, r: True, feed_lo, feed_hi, (0, 0, -m.u), p["breakable_fraction"])
             roll_rows.append((O.time, control.x, control.v, gap, means[0] / m.scale, means[4] / m.scale,
                               means[2] / m.scale, means[3] / m.scale, means[5]))
             passed_rows.append((O.time, passed_mass / m.scale, bypass_mass / m.scale))
