@@ -86,11 +86,12 @@ class Kinematics:
         """The mantle's axis (unit, upwards) when its close side is at azimuth ``psi`` (the lean at 0, turned)."""
         return np.array([self.a0[0] * math.cos(psi), self.a0[0] * math.sin(psi), self.a0[1]])
 
-    def gaps(self, psi):
-        """(close side, open side) settings (m) of the mantle tilted towards ``psi``."""
+    def gaps(self, psi, gamma=None):
+        """(close side, open side) settings (m) of the mantle tilted towards ``psi`` (by ``gamma``, or as set)."""
+        gamma = self.gamma if gamma is None else gamma
         z_range = (self.concave[0, 1], self.mantle[0, 1] + 0.002)
-        return (cc.gap_at(self.mantle, self.concave, self.pivot[2], self.gamma, psi, psi, z_range=z_range),
-                cc.gap_at(self.mantle, self.concave, self.pivot[2], self.gamma, psi, psi + math.pi, z_range=z_range))
+        return (cc.gap_at(self.mantle, self.concave, self.pivot[2], gamma, psi, psi, z_range=z_range),
+                cc.gap_at(self.mantle, self.concave, self.pivot[2], gamma, psi, psi + math.pi, z_range=z_range))
 
 
 def revolution_facets(points_rz, theta, material, tilt_to=None, k=None, fixed=True):
@@ -335,9 +336,9 @@ def simulate(ctx):
                     leak_log.append((name, round(O.time, 4), [round(float(v), 4) for v in c]))
                 return True
         return False
-    breakable_at_fill = 1.0 if (p["replacement"] == "at_time" and p["replace_time_s"] <= 0) else 0.0
+    replaced_all = p["replacement"] == "at_time" and p["replace_time_s"] <= 0  # then the first fill is breakable
     with ctx.timer("build_s"):
-        feed.fill(chamber, box[0], box[1], (0, 0, 0), breakable_at_fill, tries=400)
+        feed.fill(chamber, box[0], box[1], (0, 0, 0), 1.0 if replaced_all else 0.0, tries=400)
 
     sample_steps = max(1, int(round(p["sample_interval_s"] / O.dt)))
     z_out = p["discharge_level_m"]
@@ -347,7 +348,6 @@ def simulate(ctx):
     bonds_made = 0
     break_z = []
     rows, kin_rows = [], []
-    replaced_all = p["replacement"] == "at_time" and p["replace_time_s"] <= 0
     owed = 0.0
     lost_mass = 0.0
     rock_mass = p["density_kg_m3"] * math.pi / 6 * p["size_m"] ** 3  # size_m is the equivalent-volume diameter
@@ -394,12 +394,8 @@ def simulate(ctx):
                     if centres[:, 2].mean() >= z_out and key in feed.meta_bonds:
                         left += piece
                         continue
-                    if key in feed.meta_bonds:
-                        size = meta_particles.sieve_size(meta_particles.principal_dimensions(centres, radii))
-                        mass = float(masses.sum())
-                    else:
-                        mass = feed.rocks[key][0]
-                        size = meta_particles.sieve_size(meta_particles.principal_dimensions(centres, radii))
+                    size = meta_particles.sieve_size(meta_particles.principal_dimensions(centres, radii))
+                    mass = float(masses.sum()) if key in feed.meta_bonds else feed.rocks[key][0]
                     product.append((O.time, mass, size, key in feed.meta_bonds))
                     discharged_mass += mass
                     if key in entered:
@@ -490,10 +486,7 @@ def respond(ctx, p, k, rows, kin, product, residence, break_z, bonds_made, feed,
     # the gaps of the mantle YADE moved: its measured tilt in the gap function, at the sampled times
     tilt_meas = kin[:, 2] if len(kin) else np.array([k.gamma])
     gamma_meas = float(np.median(tilt_meas[kin[:, 0] >= k.start])) if len(kin) and np.any(kin[:, 0] >= k.start) else k.gamma
-    css_meas = cc.gap_at(k.mantle, k.concave, k.pivot[2], gamma_meas, 0.0, 0.0,
-                         z_range=(k.concave[0, 1], k.mantle[0, 1] + 0.002))
-    oss_meas = cc.gap_at(k.mantle, k.concave, k.pivot[2], gamma_meas, 0.0, math.pi,
-                         z_range=(k.concave[0, 1], k.mantle[0, 1] + 0.002))
+    css_meas, oss_meas = k.gaps(0.0, gamma_meas)
     res = float(np.mean(residence)) if residence else float("nan")
     responses = {
         "capacity_kg_s": capacity, "capacity_t_h": capacity * 3.6,
