@@ -13,32 +13,18 @@ stated tolerance (P50 and P80 within 15 %: at this fidelity a fragment is a hand
 """
 import resource
 import sys
-import tempfile
-import time
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-from dem_cal.trying import try_scene  # noqa: E402
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from side_by_side import run_side_by_side, split_args  # noqa: E402
 
 TOLERANCE = 0.15
 
 
-def one(mode: str, level: str, work: Path, sets: dict) -> dict:
-    params = {**sets, "replacement": mode}
-    if mode == "at_time":
-        params.setdefault("replace_time_s", float(sets.get("mantle_start_s", 0.05)))
-    t0 = time.perf_counter()
-    out = try_scene("cone_crusher", params, level, 3, work / mode, 7200)
-    out["bench_wall_s"] = time.perf_counter() - t0
-    return out
-
-
 def main(level: str, sets: dict) -> None:
-    work = Path(tempfile.mkdtemp(prefix="dem-cal-bench-cone-"))
-    modes = ["at_time", "position"]
-    with ThreadPoolExecutor(2) as pool:
-        results = dict(zip(modes, pool.map(lambda m: one(m, level, work, sets), modes)))
+    at_time = {"replace_time_s": float(sets.get("mantle_start_s", 0.05)), **sets, "replacement": "at_time"}
+    results = run_side_by_side("cone_crusher", {"at_time": (level, at_time),
+                                                "position": (level, {**sets, "replacement": "position"})}, seed=3)
     cpu = resource.getrusage(resource.RUSAGE_CHILDREN)
     print("level %s; CPU time of both YADE runs together: %.1f s user + %.1f s system"
           % (level, cpu.ru_utime, cpu.ru_stime))
@@ -63,14 +49,5 @@ def main(level: str, sets: dict) -> None:
 
 
 if __name__ == "__main__":
-    args = sys.argv[1:]
-    sets = {}
-    for a in args:
-        if "=" in a:
-            k, v = a.split("=", 1)
-            try:
-                sets[k] = float(v)
-            except ValueError:
-                sets[k] = v
-    levels = [a for a in args if "=" not in a]
-    main(levels[0] if levels else "test", sets)
+    words, sets, _ = split_args(sys.argv[1:])
+    main(words[0] if words else "test", sets)

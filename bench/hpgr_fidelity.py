@@ -13,26 +13,14 @@ times stretch).
 """
 import resource
 import sys
-import tempfile
-import time
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-from dem_cal.trying import try_scene  # noqa: E402
-
-
-def one(level: str, work: Path, sets: dict) -> dict:
-    t0 = time.perf_counter()
-    out = try_scene("hpgr", sets, level, 1, work / level, 7200)
-    out["bench_wall_s"] = time.perf_counter() - t0
-    return out
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from side_by_side import run_side_by_side, split_args  # noqa: E402
 
 
 def main(levels: list[str], sets: dict) -> None:
-    work = Path(tempfile.mkdtemp(prefix="dem-cal-bench-hpgr-"))
-    with ThreadPoolExecutor(2) as pool:
-        results = dict(zip(levels, pool.map(lambda lv: one(lv, work, sets), levels)))
+    results = run_side_by_side("hpgr", {lv: (lv, sets) for lv in levels})
     cpu = resource.getrusage(resource.RUSAGE_CHILDREN)
     print("CPU time of the YADE runs (all levels together): %.1f s user + %.1f s system" % (cpu.ru_utime, cpu.ru_stime))
     print("%-8s %7s %7s %9s %7s %10s %10s %10s %10s %9s %9s %8s" % (
@@ -51,6 +39,5 @@ def main(levels: list[str], sets: dict) -> None:
 
 
 if __name__ == "__main__":
-    args = sys.argv[1:]
-    sets = dict(a.split("=", 1) for a in args if "=" in a)  # e.g. max_time_s=0.3 to time a shorter run
-    main([a for a in args if "=" not in a] or ["test", "default"], {k: float(v) for k, v in sets.items()})
+    words, sets, _ = split_args(sys.argv[1:])  # e.g. max_time_s=0.3 to time a shorter run
+    main(words or ["test", "default"], sets)

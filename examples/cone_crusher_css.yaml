@@ -1,5 +1,5 @@
 # Cone crusher section: two close side settings (8 and 12 mm; throw 6 mm, 8 Hz, new liners).  The
-# smaller CSS should give the finer product.  Test fidelity (60 degree sector, 0.35 s simulated).
+# smaller CSS should give the finer product.  Test fidelity (60 degree sector, 0.5 s simulated).
 #   dem-cal all examples/cone_crusher_css.yaml
 name: cone_crusher_css
 description: Product size, capacity and power at two close side settings.

@@ -2,7 +2,7 @@
 # 10.0 mm), worn by up to 4 mm in the lower chamber (the CSS opens to 11.8 mm), and worn with the
 # CSS compensated (the worn concave lowered 6.5 mm, what raising the mantle does).  Capacity and
 # bond breakage rate for each.  Expectations: the worn chamber passes more and coarser material than
-# the new one; compensating the CSS makes the product finer again.  Test fidelity (0.35 s), at 8 and 12 Hz.
+# the new one; compensating the CSS makes the product finer again.  Test fidelity (0.5 s), at 8 and 12 Hz.
 #   dem-cal all examples/cone_crusher_liner_wear.yaml
 name: cone_crusher_liner_wear
 description: Capacity, breakage rate and product for new, worn and compensated concaves.

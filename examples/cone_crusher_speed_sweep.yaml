@@ -1,9 +1,9 @@
 # Cone crusher section: eccentric speed sweep on the shipped laboratory chamber (CSS 10 mm, throw
-# 6 mm, new liners), choke-fed with 18 mm rocks that become bonded meta-particles on entering the
+# 6 mm, new liners), choke-fed with 24 mm rocks that become bonded meta-particles on entering the
 # damage domain (position-triggered replacement).  Face validity from the analytical cone crusher
 # model (Evertsson 2000): above a certain speed the capacity falls as the speed rises (the rocks fall
 # a shorter way per stroke), and the number of compressions a rock sees on its way rises.  The report
-# says whether each holds, with the numbers.  Test fidelity (60 degree sector, 0.35 s simulated).
+# says whether each holds, with the numbers.  Test fidelity (60 degree sector, 0.5 s simulated).
 #   dem-cal all examples/cone_crusher_speed_sweep.yaml
 name: cone_crusher_speed_sweep
 description: Capacity, compressions, product and power against the eccentric speed.

@@ -1,7 +1,9 @@
 """Cone crusher section scene: the signal measures (numpy), bad chamber input, and a real short run that
 feeds, crushes, discharges and shows the eccentric frequency in the mantle force."""
+import json
 import math
 import sys
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -42,10 +44,10 @@ def test_a_malformed_profile_fails_the_run_with_the_file_and_line(tmp_path):
 
 @pytest.fixture(scope="module")
 def short_run(tmp_path_factory):
-    """A test-fidelity run: the first fill settles for 0.05 s, then the mantle nutates at 8 Hz."""
+    """A test-fidelity run: the first fill settles for 0.05 s, then the mantle nutates at 8 Hz and spins freely."""
     from dem_cal.trying import try_scene
 
-    return try_scene("cone_crusher", {}, "test", 1, tmp_path_factory.mktemp("cone"), 1800)
+    return try_scene("cone_crusher", {"mantle_spin": "free"}, "test", 1, tmp_path_factory.mktemp("cone"), 1800)
 
 
 @requires_yade
@@ -92,3 +94,24 @@ def test_a_short_run_feeds_crushes_and_discharges_fragments(short_run):
 def test_the_mantle_force_beats_at_the_eccentric_frequency(short_run):
     r = short_run["responses"]
     assert r["pressure_frequency_Hz"] == pytest.approx(8.0, rel=0.15)
+
+
+@requires_yade
+@pytest.mark.yade
+def test_a_free_mantle_spins_by_the_rocks_torque_and_yade_turns_it_so(short_run):
+    out = short_run
+    assert out["status"] == "ok", out.get("reason")
+    series = pd.read_csv(f"{out['run_dir']}/series.csv")
+    machine, kin = series[series.series == "machine"], series[series.series == "kinematics"]
+    t, spin, torque = (machine[c].to_numpy() for c in ("time_s", "spin_rad_s", "spin_torque_N_m"))
+    params = json.loads((Path(out["run_dir"]) / "params.json").read_text())["params"]
+    inertia, drag = params["mantle_inertia_kg_m2"], params["bearing_drag_N_m_s"]
+    # the spin law: inertia x change of spin = the rocks' torque about the axis minus the bearing drag
+    moving = t > 0.05 + 0.002
+    dt = np.diff(t, prepend=0.0)
+    assert spin[-1] == pytest.approx(np.sum(((torque - drag * spin) * dt)[moving]) / inertia, rel=0.05, abs=0.02)
+    # the orientation YADE integrated turned about the mantle's axis by the integral of that spin
+    turned = np.concatenate([[0.0], np.cumsum(0.5 * (spin[1:] + spin[:-1]) * np.diff(t))])
+    measured = np.unwrap(kin.spin_angle_rad.to_numpy())
+    assert abs(measured[-1]) > 0.01  # the rocks did turn it
+    assert measured[-1] == pytest.approx(turned[-1], rel=0.02)

@@ -14,7 +14,8 @@ sector of ``sector_angle_rad`` centred on the x axis between two low-friction si
   omega (e_z - a(t)) + spin a(t) (YADE_NOTES), spin set or free (driven by the rocks' torque
   about the mantle axis against its inertia and a bearing drag).
 - **Feed**: rocks (clumps of ``shape_stl``) fill the hopper and the chamber at the start and are
-  fed at ``feed_rate_kg_s`` into the hopper (a choke limit stops the feed when it is full).
+  fed at ``feed_rate_kg_s`` into the top layer of the hopper while that layer is clear: above the
+  crusher's capacity the hopper holds a standing bed (choke feed) that waits above the chamber.
   The mantle starts to move at ``mantle_start_s``.  Rocks become bonded meta-particles
   (meta_particles.replace_hosts, JCFpm inside) ``at_time`` (every rock in the scene at
   ``replace_time_s`` and every rock fed later, the method's practice) or by ``position`` (a
@@ -48,6 +49,8 @@ SHAPES_DIR = os.path.join(HERE, "shapes")
 CHAMBERS_DIR = os.path.join(HERE, "chambers")
 REPLACEMENT = ("position", "at_time")
 SPIN = ("set", "free")
+FEED_LAYER = 1.5  # rock spacings: the thickness of the hopper's top layer new rocks are placed in
+OWED_ROCKS = 4  # the feeder holds back at most this many rocks' mass while the feed layer has no room
 
 
 def profile(value):
@@ -148,6 +151,7 @@ class MantleControl:
         self.spin_mode = p["mantle_spin"]
         self.spin = 2 * math.pi * p["mantle_spin_Hz"] if self.spin_mode == "set" else 0.0
         self.inertia, self.drag = p["mantle_inertia_kg_m2"], p["bearing_drag_N_m_s"]
+        self.share = k.phi / (2 * math.pi)  # the sector's rocks give this share of the whole mantle's torque
         self.every = 10
         self.q0 = O.bodies[mantle_id].state.ori
         self.a0 = k.axis(0.0)  # the facets were built leaning to a close side at azimuth 0
@@ -173,7 +177,7 @@ class MantleControl:
             self.sums += (power, f[0], f[1], f[2], t_axis)
             self.n += 1
             if self.spin_mode == "free" and moving:  # the rocks' torque about the axis against inertia and drag
-                self.spin += (t_axis - self.drag * self.spin) / self.inertia * O.dt * self.every
+                self.spin += (t_axis / self.share - self.drag * self.spin) / self.inertia * O.dt * self.every
         omega = (k.omega * (np.array([0.0, 0.0, 1.0]) - a) + self.spin * a) if moving else np.zeros(3)
         st.angVel = Vector3(*omega)
         st.vel = Vector3(*np.cross(omega, np.asarray(st.pos) - k.pivot))
@@ -185,6 +189,23 @@ class MantleControl:
         q = O.bodies[self.id].state.ori * self.q0.conjugate()
         v = q * Vector3(*self.a0)
         return np.array([v[0], v[1], v[2]])
+
+    def spin_angle(self, psi):
+        """The mantle's turn about its own axis (rad, mod 2 pi) from its actual orientation.
+
+        Gyration without spin from the start is R = R_z(psi) R_a0(-psi) (its angular velocity is
+        omega (e_z - a)); with a spin sigma it is R_z(psi) R_a0(sigma - psi), so R_z(-psi) R turns a
+        vector normal to a0 by sigma - psi about a0.
+        """
+        from yade.minieigenHP import Vector3
+
+        q = O.bodies[self.id].state.ori * self.q0.conjugate()
+        u0 = np.array([0.0, 1.0, 0.0])  # normal to a0, which lies in the x-z plane
+        v = q * Vector3(*u0)
+        c, s = math.cos(-psi), math.sin(-psi)
+        v = np.array([c * v[0] - s * v[1], s * v[0] + c * v[1], v[2]])
+        turn = math.atan2(float(np.cross(u0, v) @ self.a0), float(u0 @ v))
+        return math.remainder(turn + psi, 2 * math.pi)
 
     def means(self):
         out = self.sums / max(self.n, 1)
@@ -206,6 +227,23 @@ def in_sector(c, r, k, z_lo, z_hi, inner, outer, margin):
     if not np.interp(c[2], inner[:, 1], inner[:, 0], right=0.0) < rad < np.interp(c[2], outer[:, 1], outer[:, 0]):
         return False
     return (cc.distance_to_polyline(here, inner)[0] > r + margin and cc.distance_to_polyline(here, outer)[0] > r)
+
+
+def feed_layer(feed, inside, lo, hi, mass, breakable_fraction):
+    """Place up to ``mass`` kg of new rocks at random in the region, clear of the rocks already there."""
+    centres, radii = feed.spheres()
+    near = centres[:, 2] + radii > lo[2] - feed.spacing
+    centres, radii = centres[near], radii[near]
+
+    def room(c, r):
+        return not np.any(np.linalg.norm(centres - c, axis=1) < r + radii) and inside(c, r)
+
+    p = feed.p
+    smallest = p["density_kg_m3"] * math.pi / 6 * (p["size_m"] * (1 - p["size_spread"])) ** 3
+    sizes = p["size_m"] * feed.rng.uniform(1 - p["size_spread"], 1 + p["size_spread"], int(mass / smallest) + 1)
+    new, keep = rock_feed.random_positions(room, lo, hi, 0.51 * feed.extent * sizes, feed.rng, tries=30)
+    if keep:
+        feed.add(new, sizes[keep], (0, 0, -0.5), breakable_fraction, mass)
 
 
 def pieces_of(feed, key, bonds):
@@ -316,7 +354,12 @@ def simulate(ctx):
     box = ((0.0, -half, float(k.mantle[0, 1])), (r_out, half, z_hop))
     health_box = ((-r_out - 0.05, -r_out - 0.05, k.concave[0, 1] - 0.5), (r_out + 0.05, r_out + 0.05, z_hop + 0.5))
     chamber = lambda c, r: in_sector(c, r, k, k.mantle[0, 1], z_hop, inner, outer, tilt_margin)  # noqa: E731
-    hopper = lambda c, r: in_sector(c, r, k, z_hop - 2.5 * feed.spacing, z_hop, inner, outer, tilt_margin)  # noqa: E731
+    # the feed layer: the hopper's top FEED_LAYER rock spacings; the bed below it is the choke-fed store
+    z_feed = z_hop - FEED_LAYER * feed.spacing
+    if z_feed <= z_top:
+        raise SceneFailure("bad_params", "hopper_height_m %.3g is less than the feed layer: it must exceed %.3g m"
+                           % (p["hopper_height_m"], FEED_LAYER * feed.spacing))
+    hopper = lambda c, r: in_sector(c, r, k, z_feed, z_hop, inner, outer, tilt_margin)  # noqa: E731
     share = k.phi / (2 * math.pi)  # the sector's share of the machine
     r_foot = lambda z: float(np.interp(z, k.mantle_capped[:, 1], k.mantle_capped[:, 0], left=np.nan, right=0.0)) - k.gamma * (k.pivot[2] - z)  # noqa: E731
 
@@ -410,19 +453,16 @@ def simulate(ctx):
                     feed.rocks[key] = (mass_left, left)
                 else:
                     feed.rocks.pop(key)
-            # feed at the set rate into the hopper, while it is not full
-            owed += p["feed_rate_kg_s"] * share * sample_steps * O.dt
-            keys, pos, _ = feed.positions()
-            # full while a rock could reach into the fill zone: new rocks must not overlap old ones
-            full = bool(np.any(pos[:, 2] > z_hop - 3.05 * feed.spacing)) if len(pos) else False
-            if owed > rock_mass and not full:
-                fraction = 1.0 if replaced_all else 0.0
+            # feed at the set rate into the hopper's top layer where there is room: when the room, not the
+            # rate, limits it, the hopper keeps a standing bed (choke feed)
+            owed = min(owed + p["feed_rate_kg_s"] * share * sample_steps * O.dt, OWED_ROCKS * rock_mass)
+            full = False
+            if owed > rock_mass:
                 before = feed.fed_mass
-                feed.fill(hopper, (box[0][0], box[0][1], z_hop - 2.5 * feed.spacing), box[1], (0, 0, -0.5), fraction, owed,
-                          tries=100)
+                feed_layer(feed, hopper, (box[0][0], box[0][1], z_feed), box[1], owed, 1.0 if replaced_all else 0.0)
                 owed -= feed.fed_mass - before
-            elif full:
-                owed = min(owed, 0.0)  # choke: the crusher takes less than the feed rate
+                full = owed > rock_mass
+            keys, pos, _ = feed.positions()
             means = control.means()
             in_chamber = sum(feed.rocks[key][0] for key, c in zip(keys, pos) if k.mantle[0, 1] <= c[2] < z_top)
             spheres = sum(len(v[1]) for v in feed.rocks.values())
@@ -430,11 +470,11 @@ def simulate(ctx):
             psi = k.close_azimuth(O.time)
             rows.append((O.time, discharged_mass / share, feed.fed_mass / share, in_chamber / share, len(bonds),
                          len(break_z), means[0] / share, means[1] / share, means[2] / share, -means[3] / share,
-                         control.spin, math.remainder(psi, 2 * math.pi), spheres))
+                         control.spin, math.remainder(psi, 2 * math.pi), spheres, float(full), means[4] / share))
             if len(kin_rows) < 400:
                 a_now, a_want = control.axis_now(), k.axis(psi)
                 kin_rows.append((O.time, float(np.arccos(np.clip(a_now @ a_want, -1, 1))), float(np.arccos(np.clip(a_now[2], -1, 1))),
-                                 math.atan2(-a_now[1], -a_now[0])))
+                                 math.atan2(-a_now[1], -a_now[0]), control.spin_angle(psi)))
             if O.iter % 500 < sample_steps:
                 scene_kit.check_health(health_box[0], health_box[1], p["max_speed_m_s"])
     out = respond(ctx, p, k, np.array(rows), np.array(kin_rows), product, residence, break_z, bonds_made, feed,
@@ -505,6 +545,7 @@ def respond(ctx, p, k, rows, kin, product, residence, break_z, bonds_made, feed,
         "broken_bond_fraction": float(len(break_z)) / bonds_made if bonds_made else float("nan"),
         "compression_level_m": level,
         "mass_in_chamber_kg": float(rows[steady, 3].mean()),
+        "choke_fed_fraction": float(rows[steady, 13].mean()),
         "residence_time_s": res, "compressions_per_rock": res * p["eccentric_frequency_Hz"],
         "css_kinematic_m": close, "oss_kinematic_m": open_, "css_measured_m": css_meas, "oss_measured_m": oss_meas,
         "nutation_angle_rad": k.gamma, "mantle_lift_m": k.lift,
@@ -515,13 +556,14 @@ def respond(ctx, p, k, rows, kin, product, residence, break_z, bonds_made, feed,
     }
     ctx.add_series("machine", ["time_s", "discharged_mass_kg", "fed_mass_kg", "chamber_mass_kg", "intact_bonds",
                                "broken_bonds", "power_W", "force_x_N", "force_y_N", "hydroset_force_N", "spin_rad_s",
-                               "close_azimuth_rad", "spheres"], rows.tolist())
+                               "close_azimuth_rad", "spheres", "hopper_full", "spin_torque_N_m"], rows.tolist())
     sieves = np.geomspace(max(p["fraction_radius_m"], 1e-4), 2 * p["size_m"] * (1 + p["size_spread"]), 12)
     passing = [float(masses[sizes <= s].sum() / masses.sum()) if len(masses) else float("nan") for s in sieves]
     ctx.add_series("product_psd", ["sieve_m", "passing"], list(zip(sieves.tolist(), passing)))
     ctx.add_series("breakage_level", ["z_m", "broken_bonds"], list(zip((0.5 * (edges[1:] + edges[:-1])).tolist(),
                                                                      hist.tolist())))
-    ctx.add_series("kinematics", ["time_s", "axis_error_rad", "tilt_rad", "lean_azimuth_rad"], kin.tolist())
+    ctx.add_series("kinematics", ["time_s", "axis_error_rad", "tilt_rad", "lean_azimuth_rad", "spin_angle_rad"],
+                   kin.tolist())
     return {"responses": responses,
             "diagnostics": {"steps": O.iter, "dt_s": O.dt, "rocks_left": len(feed.rocks), "fed_mass_kg": feed.fed_mass,
                             "sector_share": share, "axis_error_max_rad": float(kin[:, 1].max()) if len(kin) else None,
