@@ -378,7 +378,19 @@ def expectation_table(study: Study, frame: pd.DataFrame) -> pd.DataFrame:
         rows.append({"expectation": f"{response} {spec['trend']} with {x}{where}", "verdict": verdict,
                      "Spearman rho": rho, **{f"{x}={v:g}" if not isinstance(v, str) else f"{x}={v}": yi
                                             for v, yi in zip(levels, y)}})
-    return pd.DataFrame(rows)
+    table = pd.DataFrame(rows)
+    fixed = ["expectation", "verdict", "Spearman rho"]
+    seen = [c for c in table.columns if c not in fixed]  # "x=value" columns, as they first appear
+
+    def place(column: str) -> tuple:
+        name, value = column.split("=", 1)
+        first = next(k for k, c in enumerate(seen) if c.split("=", 1)[0] == name)
+        try:
+            return first, float(value), 0
+        except ValueError:  # a choice or file: as the expectations list it
+            return first, float("inf"), seen.index(column)
+
+    return table[[c for c in fixed if c in table.columns] + sorted(seen, key=place)]
 
 
 def _expectations(fig_set: _Figures, study: Study, frame: pd.DataFrame) -> list[str]:

@@ -147,6 +147,8 @@ def test_an_expectation_above_a_threshold_judges_only_the_levels_beyond_it(tmp_p
     assert list(table.verdict) == ["holds", "does not hold"]
     assert table.expectation.iloc[0] == "y decreasing with x above 1"
     assert "x=0.5" not in table.columns or math.isnan(table["x=0.5"].iloc[0])
+    # the levels read left to right in their order, though the first row starts above 0.5
+    assert [c for c in table.columns if c.startswith("x=")] == ["x=0.5", "x=1", "x=2", "x=3"]
 
 
 def test_an_expectation_may_compare_some_values_of_a_choice(tmp_path):
