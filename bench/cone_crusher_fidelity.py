@@ -9,7 +9,7 @@ The levels run as real YADE runs of the `cone_crusher` scene, two side by side (
 seed.  Per level: spheres at most, rocks replaced, time step, steps, simulated time, the stepping's
 wall time and that per simulated second; then the responses a study reads (capacity, product P50
 and P80, power, broken bond fraction, the steady window's cycles) and their difference from the
-finest level that ran (fine, else default): the accuracy the cheaper level gives up.  The levels
+finest of the levels that ran longest: the accuracy the cheaper level gives up.  The levels
 differ in sector angle, rock and fraction-sphere size and modulus, so the difference is the
 whole fidelity trade, one seed each: a difference within the scatter between seeds says nothing.
 """
@@ -43,11 +43,15 @@ def main(levels: list[str], common: dict, per: dict[str, dict]) -> None:
             d["timings_s"]["stepping_s"], per_s, r["steady_cycles"]))
     if not ok:
         return
-    ref = max(ok, key=ORDER.index)
-    print("\nresponses, and the difference from %s:" % ref)
+    # the reference: the finest of the levels that ran longest (a level timed over a shorter run has
+    # no steady responses to compare)
+    longest = max(out["diagnostics"]["simulated_time_s"] for out in ok.values())
+    same = [lv for lv, out in ok.items() if out["diagnostics"]["simulated_time_s"] > longest - 1e-3]
+    ref = max(same, key=ORDER.index)
+    print("\nresponses over the steady window, and the difference from %s:" % ref)
     print("%-8s" % "level" + "".join("%22s" % q for q in COMPARED))
-    for level, out in ok.items():
-        r, base = out["responses"], ok[ref]["responses"]
+    for level in same:
+        r, base = ok[level]["responses"], ok[ref]["responses"]
         cells = []
         for q in COMPARED:
             diff = r[q] / base[q] - 1 if base[q] else float("nan")
