@@ -114,4 +114,4 @@ def test_a_free_mantle_spins_by_the_rocks_torque_and_yade_turns_it_so(short_run)
     turned = np.concatenate([[0.0], np.cumsum(0.5 * (spin[1:] + spin[:-1]) * np.diff(t))])
     measured = np.unwrap(kin.spin_angle_rad.to_numpy())
     assert abs(measured[-1]) > 0.01  # the rocks did turn it
-    assert measured[-1] == pytest.approx(turned[-1], rel=0.02)
+    assert measured[-1] == pytest.approx(np.interp(kin.time_s.iloc[-1], t, turned), rel=0.02)
