@@ -11,6 +11,7 @@ time, the steps, the most spheres in the scene and the product size (P50, P80, p
 then the speed-up (stepping time at_time / position) and the product's difference, against the
 stated tolerance (P50 and P80 within 15 %: at this fidelity a fragment is a handful of spheres).
 """
+import json
 import resource
 import sys
 from pathlib import Path
@@ -19,10 +20,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from side_by_side import run_side_by_side, split_args  # noqa: E402
 
 TOLERANCE = 0.15
+SCENE = Path(__file__).resolve().parent.parent / "yade_scenes" / "cone_crusher.json"
 
 
 def main(level: str, sets: dict) -> None:
-    at_time = {"replace_time_s": float(sets.get("mantle_start_s", 0.05)), **sets, "replacement": "at_time"}
+    start = sets.get("mantle_start_s", json.loads(SCENE.read_text())["parameters"]["mantle_start_s"]["default"])
+    at_time = {"replace_time_s": float(start), **sets, "replacement": "at_time"}
     results = run_side_by_side("cone_crusher", {"at_time": (level, at_time),
                                                 "position": (level, {**sets, "replacement": "position"})}, seed=3)
     cpu = resource.getrusage(resource.RUSAGE_CHILDREN)

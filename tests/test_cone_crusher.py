@@ -31,23 +31,30 @@ def test_slope_of_a_line_and_of_too_little():
 
 @requires_yade
 @pytest.mark.yade
-def test_a_malformed_profile_fails_the_run_with_the_file_and_line(tmp_path):
+@pytest.mark.parametrize("name, text, words", [
+    ("concave.csv", "r_m,z_m\n0.116,-0.005\n0.106,oops\n", "concave.csv line 3: not numbers"),
+    ("concave.stl", "solid c\nfacet normal 0 0 1\nouter loop\nvertex 0.1 0 0\nvertex 0 0.12 0\nvertex 0 0 0.1\n"
+     "endloop\nendfacet\nendsolid c\n", "concave.stl: not a surface of revolution about the z axis"),
+])
+def test_a_malformed_profile_fails_the_run_with_the_file_and_reason(tmp_path, name, text, words):
     from dem_cal.trying import try_scene
 
-    bad = tmp_path / "concave.csv"
-    bad.write_text("r_m,z_m\n0.116,-0.005\n0.106,oops\n")
+    bad = tmp_path / name
+    bad.write_text(text)
     out = try_scene("cone_crusher", {"concave_profile": str(bad), "max_time_s": 0.05, "steady_start_s": 0.0},
                     "test", 0, tmp_path / "run", 600)
     assert out["status"] == "failed" and out["failure_class"] == "bad_params"
-    assert "concave.csv line 3" in out["reason"] and "not numbers" in out["reason"]
+    assert words in out["reason"]
 
 
 @pytest.fixture(scope="module")
 def short_run(tmp_path_factory):
-    """A test-fidelity run: the first fill settles for 0.05 s, then the mantle nutates at 8 Hz and spins freely."""
+    """A test-fidelity run on the shipped STL liners: the first fill settles for 0.1 s, then the mantle nutates
+    at 8 Hz and spins freely."""
     from dem_cal.trying import try_scene
 
-    return try_scene("cone_crusher", {"mantle_spin": "free"}, "test", 1, tmp_path_factory.mktemp("cone"), 1800)
+    liners = {"mantle_profile": "lab_mantle.stl", "concave_profile": "lab_concave_new.stl"}
+    return try_scene("cone_crusher", {"mantle_spin": "free", **liners}, "test", 1, tmp_path_factory.mktemp("cone"), 1800)
 
 
 @requires_yade
@@ -65,7 +72,8 @@ def test_the_mantle_yade_moves_keeps_the_close_and_open_side_settings(short_run)
     kin = kin[kin.series == "kinematics"]
     assert kin.axis_error_rad.max() < 1e-4  # the axis follows omega (e_z - a) to a tenth of a mrad
     # the lean turns round at the eccentric frequency: two samples 1/32 s apart are 1/4 turn apart
-    moving = kin[kin.time_s > 0.06]
+    start = json.loads((Path(out["run_dir"]) / "params.json").read_text())["params"]["mantle_start_s"]
+    moving = kin[kin.time_s > start + 0.01]
     turn = np.unwrap(moving.lean_azimuth_rad.to_numpy())
     rate = np.polyfit(moving.time_s, turn, 1)[0] / (2 * math.pi)
     assert rate == pytest.approx(8.0, rel=0.01)
@@ -107,7 +115,7 @@ def test_a_free_mantle_spins_by_the_rocks_torque_and_yade_turns_it_so(short_run)
     params = json.loads((Path(out["run_dir"]) / "params.json").read_text())["params"]
     inertia, drag = params["mantle_inertia_kg_m2"], params["bearing_drag_N_m_s"]
     # the spin law: inertia x change of spin = the rocks' torque about the axis minus the bearing drag
-    moving = t > 0.05 + 0.002
+    moving = t > params["mantle_start_s"] + 0.002
     dt = np.diff(t, prepend=0.0)
     assert spin[-1] == pytest.approx(np.sum(((torque - drag * spin) * dt)[moving]) / inertia, rel=0.05, abs=0.02)
     # the orientation YADE integrated turned about the mantle's axis by the integral of that spin

@@ -48,6 +48,41 @@ def test_a_missing_profile_says_so(tmp_path):
         cc.read_profile(tmp_path / "nothing.csv")
 
 
+def test_the_shipped_stl_liners_are_the_profiles_they_were_revolved_from(tmp_path):
+    for name in ("lab_mantle", "lab_concave_new"):
+        assert cc.profile_from_stl(CHAMBERS / f"{name}.stl") == pytest.approx(
+            cc.read_profile(CHAMBERS / f"{name}.csv"), abs=1e-7)
+    # a binary STL of a part arc (a sector's liner) reads the same
+    worn = cc.read_profile(CHAMBERS / "lab_concave_worn.csv")
+    tris = cc.revolution_triangles(worn, np.linspace(-0.6, 0.6, 9)).astype("<f4")
+    path = tmp_path / "worn.stl"
+    with open(path, "wb") as f:
+        f.write(b"\0" * 80 + np.uint32(len(tris)).tobytes())
+        for t in tris:
+            f.write(np.zeros(3, "<f4").tobytes() + t.tobytes() + b"\0\0")
+    assert cc.profile_from_stl(path) == pytest.approx(worn, abs=1e-6)
+
+
+@pytest.mark.parametrize("change, words", [
+    (lambda t: t + (0.005, 0.0, 0.0), "not a surface of revolution about the z axis: at z = -0.005 m"),
+    (lambda t: t * 1000.0, "dem-cal reads an STL in m (was it written in mm?)"),
+    (lambda t: 0.1 * t * (1.0, 1.0, 0.0) / np.hypot(t[..., :1], t[..., 1:2]), "1 height(s); a liner needs two"),
+    (None, "not a readable STL"),
+])
+def test_malformed_stl_liners_get_clear_errors(tmp_path, change, words):
+    from clump_templates import write_stl
+
+    path = tmp_path / "bad.stl"
+    if change is None:
+        path.write_text("solid liner\n  facet normal 0 0 1\n")
+    else:
+        concave = cc.read_profile(CHAMBERS / "lab_concave_new.csv")
+        write_stl(path, change(cc.revolution_triangles(concave, np.linspace(0.0, 1.0, 8))))
+    with pytest.raises(cc.ProfileError) as err:
+        cc.profile_from_stl(path)
+    assert words in str(err.value) and "bad.stl" in str(err.value)
+
+
 @pytest.fixture(scope="module")
 def chamber():
     mantle = cc.read_profile(CHAMBERS / "lab_mantle.csv")

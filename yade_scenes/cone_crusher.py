@@ -5,18 +5,20 @@ Run: ``python3 cone_crusher.py RUN_DIR`` (or ``yade -n -x cone_crusher.py RUN_DI
 sector of ``sector_angle_rad`` centred on the x axis between two low-friction side walls.
 
 - **Chamber**: mantle and concave are surfaces of revolution of the profile files
-  (crusher_chamber.read_profile), made of facets over the sector; the concave is fixed and
+  (crusher_chamber.read_profile; or an STL liner's rings, crusher_chamber.profile_from_stl), made of
+  facets over the sector; the concave is fixed and
   carries a vertical hopper wall above it, the mantle a cone cap that sheds the feed outwards.
 - **Kinematics**: the mantle is one kinematic clump of facets.  Its axis leans by the nutation
   angle (from ``throw_m``, crusher_chamber.nutation_for_throw) towards the close side, which
   turns at the eccentric frequency; the mantle is lifted until the close side setting is
-  ``css_m``.  A PyRunner before NewtonIntegrator sets its angular velocity every step to
-  omega (e_z - a(t)) + spin a(t) (YADE_NOTES), spin set or free (driven by the rocks' torque
+  ``css_m``.  A PyRunner before NewtonIntegrator sets its angular velocity every ten steps to
+  omega (e_z - a(t)) + spin a(t) at the interval's midpoint (YADE_NOTES), spin set or free (driven by the rocks' torque
   about the mantle axis against its inertia and a bearing drag).
-- **Feed**: rocks (clumps of ``shape_stl``) fill the hopper and the chamber at the start and are
-  fed at ``feed_rate_kg_s`` into the top layer of the hopper while that layer is clear: above the
-  crusher's capacity the hopper holds a standing bed (choke feed) that waits above the chamber.
-  The mantle starts to move at ``mantle_start_s``.  Rocks become bonded meta-particles
+- **Feed**: rocks (clumps of ``shape_stl``) fill the hopper and the chamber at random at the start;
+  until the mantle starts to move at ``mantle_start_s`` the settling bed is topped up wherever it
+  leaves room (a dense first fill).  Then rocks are fed at ``feed_rate_kg_s`` into the top layer of
+  the hopper wherever it has room: above the crusher's capacity the hopper holds a standing bed
+  (choke feed) that waits above the chamber.  Rocks become bonded meta-particles
   (meta_particles.replace_hosts, JCFpm inside) ``at_time`` (every rock in the scene at
   ``replace_time_s`` and every rock fed later, the method's practice) or by ``position`` (a
   rock when its centre first drops below ``damage_level_m``, so rocks above stay cheap clumps).
@@ -51,13 +53,14 @@ REPLACEMENT = ("position", "at_time")
 SPIN = ("set", "free")
 FEED_LAYER = 1.5  # rock spacings: the thickness of the hopper's top layer new rocks are placed in
 OWED_ROCKS = 4  # the feeder holds back at most this many rocks' mass while the feed layer has no room
+EVERY = 10  # steps between the mantle control's calls
 
 
 def profile(value):
-    """A shipped chamber profile's name or a path; unreadable or malformed is the run's bad_params failure."""
+    """A shipped chamber profile's name or a path (CSV, or STL in m); unreadable or malformed is bad_params."""
     path = value if os.path.isabs(value) else os.path.join(CHAMBERS_DIR, value)
     try:
-        return cc.read_profile(path)
+        return cc.profile_from_stl(path) if path.lower().endswith(".stl") else cc.read_profile(path)
     except cc.ProfileError as exc:
         raise SceneFailure("bad_params", str(exc))
 
@@ -78,6 +81,7 @@ class Kinematics:
         top = self.mantle[-1]
         self.mantle_capped = np.vstack([self.mantle, (0.002, top[1] + 0.6 * top[0])])  # a ~30 degree cone cap
         self.phi = p["sector_angle_rad"]
+        self.share = self.phi / (2 * math.pi)  # the sector's share of the machine
         self.start = p["mantle_start_s"]
         tip = cc.tilt(np.array([self.pivot + (0.0, 0.0, 1.0)]), self.pivot[2], self.gamma, 0.0)[0] - self.pivot
         self.a0 = (float(tip[0]), float(tip[2]))  # the axis leaning away from a close side at azimuth 0
@@ -101,18 +105,10 @@ def revolution_facets(points_rz, theta, material, tilt_to=None, k=None, fixed=Tr
     """Facets of the surface of revolution of a profile over the azimuths ``theta`` (optionally tilted)."""
     from yade import utils
 
-    r, z = points_rz[:, 0], points_rz[:, 1]
-    grid = np.stack([np.outer(r, np.cos(theta)), np.outer(r, np.sin(theta)), np.repeat(z[:, None], len(theta), 1)], -1)
+    tris = cc.revolution_triangles(points_rz, theta)
     if tilt_to is not None:
-        grid = cc.tilt(grid.reshape(-1, 3), k.pivot[2], k.gamma, tilt_to).reshape(grid.shape)
-    out = []
-    for i in range(len(r) - 1):
-        for j in range(len(theta) - 1):
-            a, b, c, d = grid[i, j], grid[i, j + 1], grid[i + 1, j + 1], grid[i + 1, j]
-            for tri in ((a, b, c), (a, c, d)):
-                if np.linalg.norm(np.cross(tri[1] - tri[0], tri[2] - tri[0])) > 1e-12:
-                    out.append(utils.facet([tuple(v) for v in tri], material=material, fixed=fixed))
-    return out
+        tris = cc.tilt(tris.reshape(-1, 3), k.pivot[2], k.gamma, tilt_to).reshape(tris.shape)
+    return [utils.facet([tuple(v) for v in tri], material=material, fixed=fixed) for tri in tris]
 
 
 def build_chamber(k, p, liner, side):
@@ -144,15 +140,17 @@ def build_chamber(k, p, liner, side):
 
 
 class MantleControl:
-    """Called every step before NewtonIntegrator: the mantle's angular velocity, its spin, power and force."""
+    """Called every ``EVERY`` steps before NewtonIntegrator: the mantle's angular velocity, its spin, power and force.
+
+    The angular velocity is set for the interval's midpoint, so holding it for the interval errs by
+    O(h^3) per interval; a Python call every step cost a fifth of the stepping time (yade.timing).
+    """
 
     def __init__(self, k, p, mantle_id, members):
         self.k, self.id, self.members = k, mantle_id, members
         self.spin_mode = p["mantle_spin"]
         self.spin = 2 * math.pi * p["mantle_spin_Hz"] if self.spin_mode == "set" else 0.0
         self.inertia, self.drag = p["mantle_inertia_kg_m2"], p["bearing_drag_N_m_s"]
-        self.share = k.phi / (2 * math.pi)  # the sector's rocks give this share of the whole mantle's torque
-        self.every = 10
         self.q0 = O.bodies[mantle_id].state.ori
         self.a0 = k.axis(0.0)  # the facets were built leaning to a close side at azimuth 0
         self.reset_sums()
@@ -165,19 +163,20 @@ class MantleControl:
         from yade.minieigenHP import Vector3
 
         k, st = self.k, O.bodies[self.id].state
+        h = EVERY * O.dt
         moving = O.time >= k.start
-        a = k.axis(k.close_azimuth(O.time))
-        if O.iter % self.every == 0:  # the particles' forces of the step just computed
-            pivot = tuple(k.pivot)
-            w = np.asarray(st.angVel)
-            wn = float(np.linalg.norm(w))
-            power = -wn * utils.sumTorques(self.members, tuple(w / wn), pivot) if wn > 0 else 0.0
-            t_axis = utils.sumTorques(self.members, tuple(a), pivot)
-            f = [utils.sumForces(self.members, d) for d in ((1, 0, 0), (0, 1, 0), (0, 0, 1))]
-            self.sums += (power, f[0], f[1], f[2], t_axis)
-            self.n += 1
-            if self.spin_mode == "free" and moving:  # the rocks' torque about the axis against inertia and drag
-                self.spin += (t_axis / self.share - self.drag * self.spin) / self.inertia * O.dt * self.every
+        # the particles' forces of the step just computed: power, force, torque about the axis now
+        pivot = tuple(k.pivot)
+        w = np.asarray(st.angVel)
+        wn = float(np.linalg.norm(w))
+        power = -wn * utils.sumTorques(self.members, tuple(w / wn), pivot) if wn > 0 else 0.0
+        t_axis = utils.sumTorques(self.members, tuple(k.axis(k.close_azimuth(O.time))), pivot)
+        f = [utils.sumForces(self.members, d) for d in ((1, 0, 0), (0, 1, 0), (0, 0, 1))]
+        self.sums += (power, f[0], f[1], f[2], t_axis)
+        self.n += 1
+        if self.spin_mode == "free" and moving:  # the rocks' torque about the axis against inertia and drag
+            self.spin += (t_axis / k.share - self.drag * self.spin) / self.inertia * h
+        a = k.axis(k.close_azimuth(O.time + 0.5 * h))
         omega = (k.omega * (np.array([0.0, 0.0, 1.0]) - a) + self.spin * a) if moving else np.zeros(3)
         st.angVel = Vector3(*omega)
         st.vel = Vector3(*np.cross(omega, np.asarray(st.pos) - k.pivot))
@@ -227,23 +226,6 @@ def in_sector(c, r, k, z_lo, z_hi, inner, outer, margin):
     if not np.interp(c[2], inner[:, 1], inner[:, 0], right=0.0) < rad < np.interp(c[2], outer[:, 1], outer[:, 0]):
         return False
     return (cc.distance_to_polyline(here, inner)[0] > r + margin and cc.distance_to_polyline(here, outer)[0] > r)
-
-
-def feed_layer(feed, inside, lo, hi, mass, breakable_fraction):
-    """Place up to ``mass`` kg of new rocks at random in the region, clear of the rocks already there."""
-    centres, radii = feed.spheres()
-    near = centres[:, 2] + radii > lo[2] - feed.spacing
-    centres, radii = centres[near], radii[near]
-
-    def room(c, r):
-        return not np.any(np.linalg.norm(centres - c, axis=1) < r + radii) and inside(c, r)
-
-    p = feed.p
-    smallest = p["density_kg_m3"] * math.pi / 6 * (p["size_m"] * (1 - p["size_spread"])) ** 3
-    sizes = p["size_m"] * feed.rng.uniform(1 - p["size_spread"], 1 + p["size_spread"], int(mass / smallest) + 1)
-    new, keep = rock_feed.random_positions(room, lo, hi, 0.51 * feed.extent * sizes, feed.rng, tries=30)
-    if keep:
-        feed.add(new, sizes[keep], (0, 0, -0.5), breakable_fraction, mass)
 
 
 def pieces_of(feed, key, bonds):
@@ -338,7 +320,7 @@ def simulate(ctx):
         InsertionSortCollider([aabb, Bo1_Facet_Aabb()], verletDist=0.2 * r_min),
         InteractionLoop([ig2, Ig2_Facet_Sphere_ScGeom()], [jcf, mindlin],
                         [Law2_ScGeom_JCFpmPhys_JointedCohesiveFrictionalPM(), Law2_ScGeom_MindlinPhys_Mindlin()]),
-        PyRunner(command="cone_mantle_control()", iterPeriod=1),
+        PyRunner(command="cone_mantle_control()", iterPeriod=EVERY, initRun=True),
         NewtonIntegrator(damping=0.0, gravity=(0, 0, -9.81)),
     ]
     O.dt = p["timestep_safety"] * r_min * math.sqrt(p["density_kg_m3"] / E)
@@ -360,7 +342,7 @@ def simulate(ctx):
         raise SceneFailure("bad_params", "hopper_height_m %.3g is less than the feed layer: it must exceed %.3g m"
                            % (p["hopper_height_m"], FEED_LAYER * feed.spacing))
     hopper = lambda c, r: in_sector(c, r, k, z_feed, z_hop, inner, outer, tilt_margin)  # noqa: E731
-    share = k.phi / (2 * math.pi)  # the sector's share of the machine
+    share = k.share
     r_foot = lambda z: float(np.interp(z, k.mantle_capped[:, 1], k.mantle_capped[:, 0], left=np.nan, right=0.0)) - k.gamma * (k.pivot[2] - z)  # noqa: E731
 
     leaks = {"inside_mantle": 0, "beyond_concave": 0, "past_side_wall": 0, "above_hopper": 0}
@@ -381,7 +363,7 @@ def simulate(ctx):
         return False
     replaced_all = p["replacement"] == "at_time" and p["replace_time_s"] <= 0  # then the first fill is breakable
     with ctx.timer("build_s"):
-        feed.fill(chamber, box[0], box[1], (0, 0, 0), 1.0 if replaced_all else 0.0, tries=400)
+        feed.fill(chamber, box[0], box[1], (0, 0, -p["fill_speed_m_s"]), 1.0 if replaced_all else 0.0, tries=400)
 
     sample_steps = max(1, int(round(p["sample_interval_s"] / O.dt)))
     z_out = p["discharge_level_m"]
@@ -453,13 +435,20 @@ def simulate(ctx):
                     feed.rocks[key] = (mass_left, left)
                 else:
                     feed.rocks.pop(key)
-            # feed at the set rate into the hopper's top layer where there is room: when the room, not the
-            # rate, limits it, the hopper keeps a standing bed (choke feed)
+            # the first fill: while the mantle stands still, the chamber and hopper get a rock wherever the
+            # settling bed leaves room (a dense start, as if choke fed before the crusher started); then the
+            # feed comes at the set rate into the hopper's top layer where there is room: when the room, not
+            # the rate, limits it, the hopper keeps a standing bed (choke feed)
             owed = min(owed + p["feed_rate_kg_s"] * share * sample_steps * O.dt, OWED_ROCKS * rock_mass)
-            full = False
-            if owed > rock_mass:
+            full = O.time < k.start
+            if full:
+                feed.fill(chamber, box[0], box[1], (0, 0, -p["fill_speed_m_s"]), 1.0 if replaced_all else 0.0, tries=40,
+                          clear_of_rocks=True)
+                owed = 0.0
+            elif owed > rock_mass:
                 before = feed.fed_mass
-                feed_layer(feed, hopper, (box[0][0], box[0][1], z_feed), box[1], owed, 1.0 if replaced_all else 0.0)
+                feed.fill(hopper, (box[0][0], box[0][1], z_feed), box[1], (0, 0, -0.5), 1.0 if replaced_all else 0.0,
+                          owed, tries=30, clear_of_rocks=True)
                 owed -= feed.fed_mass - before
                 full = owed > rock_mass
             keys, pos, _ = feed.positions()
@@ -471,10 +460,9 @@ def simulate(ctx):
             rows.append((O.time, discharged_mass / share, feed.fed_mass / share, in_chamber / share, len(bonds),
                          len(break_z), means[0] / share, means[1] / share, means[2] / share, -means[3] / share,
                          control.spin, math.remainder(psi, 2 * math.pi), spheres, float(full), means[4] / share))
-            if len(kin_rows) < 400:
-                a_now, a_want = control.axis_now(), k.axis(psi)
-                kin_rows.append((O.time, float(np.arccos(np.clip(a_now @ a_want, -1, 1))), float(np.arccos(np.clip(a_now[2], -1, 1))),
-                                 math.atan2(-a_now[1], -a_now[0]), control.spin_angle(psi)))
+            a_now, a_want = control.axis_now(), k.axis(psi)
+            kin_rows.append((O.time, float(np.arccos(np.clip(a_now @ a_want, -1, 1))), float(np.arccos(np.clip(a_now[2], -1, 1))),
+                             math.atan2(-a_now[1], -a_now[0]), control.spin_angle(psi)))
             if O.iter % 500 < sample_steps:
                 scene_kit.check_health(health_box[0], health_box[1], p["max_speed_m_s"])
     out = respond(ctx, p, k, np.array(rows), np.array(kin_rows), product, residence, break_z, bonds_made, feed,

@@ -13,6 +13,8 @@ import math
 
 import numpy as np
 
+from clump_templates import read_stl
+
 
 class ProfileError(ValueError):
     """A profile file that cannot be a liner: says which file, line and why."""
@@ -62,6 +64,38 @@ def read_profile(path):
     return pts[np.argsort(pts[:, 1])]
 
 
+def profile_from_stl(path, ring_tolerance=2e-4):
+    """(n, 2) array of (r, z) in m of an STL liner: an open surface of revolution about the z axis, in m.
+
+    An STL holds no unit and no axis, so dem-cal reads it in m about z: its vertices must lie on
+    rings (one radius per height, within ``ring_tolerance`` m), and the profile is the rings' (r, z).
+    """
+    try:
+        triangles = read_stl(path)
+    except (OSError, ValueError, UnicodeDecodeError) as exc:
+        raise ProfileError("profile %s: not a readable STL (%s)" % (path, exc)) from None
+    v = np.unique(np.round(triangles.reshape(-1, 3), 9), axis=0)
+    if not np.all(np.isfinite(v)):
+        raise ProfileError("profile %s: the STL has non-finite vertices" % path)
+    r, z = np.hypot(v[:, 0], v[:, 1]), v[:, 2]
+    if r.max() > 5.0:
+        raise ProfileError("profile %s: radius up to %g, which as metres is no cone crusher; dem-cal reads an STL "
+                           "in m (was it written in mm?)" % (path, r.max()))
+    levels, ring = np.unique(np.round(z, 6), return_inverse=True)
+    points = []
+    for k, zk in enumerate(levels):
+        rk = r[ring == k]
+        if rk.max() - rk.min() > ring_tolerance:
+            raise ProfileError("profile %s: not a surface of revolution about the z axis: at z = %g m the vertices' "
+                               "radii run from %g to %g m (an open liner surface is expected, its vertices on rings)"
+                               % (path, zk, rk.min(), rk.max()))
+        points.append((float(rk.mean()), float(zk)))
+    if len(points) < 2:
+        raise ProfileError("profile %s: the STL's vertices lie at %d height(s); a liner needs two or more"
+                           % (path, len(points)))
+    return np.array(points)
+
+
 def write_profile(path, points, comment):
     """Write (r, z) points (m) as a profile CSV with a ``#`` comment line."""
     with open(path, "w") as f:
@@ -91,6 +125,16 @@ def mantle_surface(profile, theta):
     r, z = profile[:, 0], profile[:, 1]
     return np.column_stack([np.outer(r, np.cos(theta)).ravel(), np.outer(r, np.sin(theta)).ravel(),
                             np.repeat(z, len(theta))])
+
+
+def revolution_triangles(profile, theta):
+    """Triangles (n x 3 x 3) of the surface of revolution of a profile over the azimuths ``theta``; the
+    degenerate ones (on the axis) left out."""
+    grid = mantle_surface(profile, theta).reshape(len(profile), len(theta), 3)
+    a, b, c, d = grid[:-1, :-1], grid[:-1, 1:], grid[1:, 1:], grid[1:, :-1]
+    tris = np.stack([np.stack([a, b, c], -2), np.stack([a, c, d], -2)], 2).reshape(-1, 3, 3)
+    area = np.linalg.norm(np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0]), axis=1)
+    return tris[area > 1e-12]
 
 
 def distance_to_polyline(points_rz, polyline):

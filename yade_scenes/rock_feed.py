@@ -51,16 +51,32 @@ class Feed:
         self.meta_bonds = {}  # key of a meta-particle -> (sphere ids, bonds made)
         self.too_small = set()  # clumps that cannot hold one fraction sphere (with one_by_one)
 
-    def fill(self, inside, lo, hi, velocity, breakable_fraction=0.0, max_mass=float("inf"), tries=40):
-        """Add as many rocks as fit at random in the region (up to ``max_mass`` kg); their keys."""
+    def fill(self, inside, lo, hi, velocity, breakable_fraction=0.0, max_mass=float("inf"), tries=40,
+             clear_of_rocks=False):
+        """Add as many rocks as fit at random in the region (up to ``max_mass`` kg); their keys.
+
+        ``clear_of_rocks``: a new rock must not touch a sphere of the rocks already in the scene (to
+        top up a bed); otherwise only the new rocks keep clear of each other.
+        """
         p = self.p
         volume = np.prod(np.subtract(hi, lo))
         n = int(volume / (self.extent * p["size_m"]) ** 3 * 2) + 1  # more than can fit
+        if np.isfinite(max_mass):  # no more than the mass needs (size_m is the equivalent-volume diameter)
+            smallest = p["density_kg_m3"] * np.pi / 6 * (p["size_m"] * (1 - p["size_spread"])) ** 3
+            n = min(n, int(max_mass / smallest) + 1)
         sizes = p["size_m"] * self.rng.uniform(1 - p["size_spread"], 1 + p["size_spread"], n)
-        centres, keep = random_positions(inside, lo, hi, 0.51 * self.extent * sizes, self.rng, tries)
+        room = self.clear_of_rocks(inside, lo[2], hi[2]) if clear_of_rocks and self.rocks else inside
+        centres, keep = random_positions(room, lo, hi, 0.51 * self.extent * sizes, self.rng, tries)
         if not len(keep):
             return []
         return self.add(centres, sizes[keep], velocity, breakable_fraction, max_mass)
+
+    def clear_of_rocks(self, inside, z_lo, z_hi):
+        """``inside`` that also keeps a new rock's ball off the spheres of the rocks between the heights."""
+        centres, radii = self.spheres()
+        near = (centres[:, 2] + radii > z_lo - self.spacing) & (centres[:, 2] - radii < z_hi + self.spacing)
+        centres, radii = centres[near], radii[near]
+        return lambda c, r: not np.any(np.linalg.norm(centres - c, axis=1) < r + radii) and inside(c, r)
 
     def add(self, centres, sizes, velocity, breakable_fraction=0.0, max_mass=float("inf")):
         """Add rocks (clumps); that share of them at random become meta-particles at once. Their keys."""

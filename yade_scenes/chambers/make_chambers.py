@@ -8,6 +8,7 @@ and a feed opening of ~50 mm; pivot 600 mm above the discharge.  Liner wear: the
 has lost up to 4 mm (Gaussian over the lower chamber, centred 30 mm above the discharge, 30 mm
 wide), which opens the CSS; the compensated one is the worn concave lowered until the CSS of
 the new liners (mantle and nutation unchanged) is back, which is what raising the mantle does.
+The mantle and the new concave are also written as STL surfaces of revolution (m, 64 facets round).
 """
 import math
 import os
@@ -18,6 +19,7 @@ import numpy as np
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.dirname(HERE))
 import crusher_chamber as cc  # noqa: E402
+from clump_templates import write_stl  # noqa: E402
 
 PIVOT_Z = 0.6
 THROW = 0.006
@@ -54,6 +56,9 @@ def main():
     cc.write_profile(os.path.join(HERE, "lab_concave_worn.csv"), w, note + ": concave worn up to 4 mm")
     cc.write_profile(os.path.join(HERE, "lab_concave_worn_compensated.csv"), w - (0.0, shift),
                      note + ": worn concave lowered %.2f mm to restore the CSS" % (shift * 1e3))
+    ring = np.linspace(0.0, 2 * math.pi, 65)  # the same liners as STL surfaces (m), which the scene also reads
+    write_stl(os.path.join(HERE, "lab_mantle.stl"), cc.revolution_triangles(m, ring), "lab_mantle")
+    write_stl(os.path.join(HERE, "lab_concave_new.stl"), cc.revolution_triangles(new, ring), "lab_concave_new")
     print("nutation %.5f rad, CSS new %.2f mm, worn %.2f mm, compensated shift %.2f mm"
           % (gamma, css_new * 1e3, cc.gap_at(m, w, PIVOT_Z, gamma, 0.0, 0.0) * 1e3, shift * 1e3))
 
