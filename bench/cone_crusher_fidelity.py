@@ -46,7 +46,8 @@ def main(levels: list[str], common: dict, per: dict[str, dict]) -> None:
     # the reference: the finest of the levels that ran longest (a level timed over a shorter run has
     # no steady responses to compare)
     longest = max(out["diagnostics"]["simulated_time_s"] for out in ok.values())
-    same = [lv for lv, out in ok.items() if out["diagnostics"]["simulated_time_s"] > longest - 1e-3]
+    same = [lv for lv, out in ok.items()  # the last sample overshoots max_time_s by up to one sample (2 ms)
+            if out["diagnostics"]["simulated_time_s"] > longest - 5e-3]
     ref = max(same, key=ORDER.index)
     print("\nresponses over the steady window, and the difference from %s:" % ref)
     print("%-8s" % "level" + "".join("%22s" % q for q in COMPARED))

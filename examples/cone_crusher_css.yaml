@@ -1,15 +1,15 @@
 # Cone crusher section: two close side settings (8 and 12 mm; throw 6 mm, 8 Hz, new liners).  The
-# smaller CSS should give the finer product.  Test fidelity (60 degree sector) run for 1 s, the
-# product read over the four eccentric cycles after 0.5 s: at 0.5 s a rock's residence time of
-# ~0.2-0.3 s left the window's product mostly the first fill's (the smaller CSS came out coarser).
+# smaller CSS should give the finer product.  Test fidelity (60 degree sector) run for 0.8 s, the
+# product read over the four eccentric cycles after 0.3 s (the dense first fill stands by 0.1 s, a
+# rock's residence time is ~0.2 s); two seeds per CSS, as one seed's scatter is of the effect's size.
 #   dem-cal all examples/cone_crusher_css.yaml
 name: cone_crusher_css
 description: Product size, capacity and power at two close side settings.
 scene: cone_crusher
 fidelity: test
 fixed:
-  max_time_s: 1.0
-  steady_start_s: 0.5
+  max_time_s: 0.8
+  steady_start_s: 0.3
 
 factors:
   - {name: css_m, low: 0.008, high: 0.012, unit: m}
@@ -21,6 +21,7 @@ plans:
   - {name: two, design: full_factorial, levels: 2}
 
 seed: 5
+replicates: 2
 executor: {kind: local, jobs: 2, threads_per_job: 1, timeout_s: 3600, retries: 0}
 report:
   expectations:

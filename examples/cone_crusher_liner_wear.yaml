@@ -2,16 +2,17 @@
 # 10.0 mm), worn by up to 4 mm in the lower chamber (the CSS opens to 11.8 mm), and worn with the
 # CSS compensated (the worn concave lowered 6.5 mm, what raising the mantle does).  Capacity and
 # bond breakage rate for each.  Expectations: the worn chamber passes more and coarser material than
-# the new one; compensating the CSS makes the product finer again.  Test fidelity run for 1 s (steady
-# from 0.5 s, as in the CSS study: the product of a shorter run is mostly the first fill's), at 8 and 12 Hz.
+# the new one; compensating the CSS makes the product finer again.  Test fidelity run for 0.8 s (the
+# dense first fill stands by 0.1 s, the chamber's mass is level from ~0.2 s; steady window the whole
+# cycles after 0.3 s, past one residence time), at 8 and 12 Hz.
 #   dem-cal all examples/cone_crusher_liner_wear.yaml
 name: cone_crusher_liner_wear
 description: Capacity, breakage rate and product for new, worn and compensated concaves.
 scene: cone_crusher
 fidelity: test
 fixed:
-  max_time_s: 1.0
-  steady_start_s: 0.5
+  max_time_s: 0.8
+  steady_start_s: 0.3
 
 conditions:
   - {name: new, concave_profile: lab_concave_new.csv}
