@@ -1,7 +1,7 @@
 """Cone crusher: the speed-up of position-triggered replacement over replacement at one time, on the same feed.
 
 Run from the project root:  .venv/bin/python bench/cone_crusher_replacement.py [LEVEL] [NAME=VALUE ...]
-(default level: test; NAME=VALUE sets a scene parameter for both runs, e.g. max_time_s=0.4)
+(default level: test; NAME=VALUE sets a scene parameter for both runs, e.g. max_time_s=0.4; seed=N the seed)
 
 Two real YADE runs of the `cone_crusher` scene side by side (one per core), same seed, so the same
 first fill and feed: `replacement=at_time` (every host clump becomes a bonded meta-particle when the
@@ -23,11 +23,11 @@ TOLERANCE = 0.15
 SCENE = Path(__file__).resolve().parent.parent / "yade_scenes" / "cone_crusher.json"
 
 
-def main(level: str, sets: dict) -> None:
+def main(level: str, sets: dict, seed: int = 3) -> None:
     start = sets.get("mantle_start_s", json.loads(SCENE.read_text())["parameters"]["mantle_start_s"]["default"])
     at_time = {"replace_time_s": float(start), **sets, "replacement": "at_time"}
     results = run_side_by_side("cone_crusher", {"at_time": (level, at_time),
-                                                "position": (level, {**sets, "replacement": "position"})}, seed=3)
+                                                "position": (level, {**sets, "replacement": "position"})}, seed=seed)
     cpu = resource.getrusage(resource.RUSAGE_CHILDREN)
     print("level %s; CPU time of both YADE runs together: %.1f s user + %.1f s system"
           % (level, cpu.ru_utime, cpu.ru_stime))
@@ -53,4 +53,4 @@ def main(level: str, sets: dict) -> None:
 
 if __name__ == "__main__":
     words, sets, _ = split_args(sys.argv[1:])
-    main(words[0] if words else "test", sets)
+    main(words[0] if words else "test", sets, int(sets.pop("seed", 3)))  # seed=N: the feed's seed (default 3)

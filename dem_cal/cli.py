@@ -222,6 +222,7 @@ def report_cmd(st: study_mod.Study) -> None:
 @study_dir_opt
 @executor_opt
 @click.pass_context
+@_reported
 def all_cmd(ctx: click.Context, study_file: Path, study_dir: Path | None, executor: str | None) -> None:
     """Every stage in order (plan, run, screen, run the plans that need it, fit, calibrate, validate, report).
 
@@ -229,18 +230,21 @@ def all_cmd(ctx: click.Context, study_file: Path, study_dir: Path | None, execut
     """
     st = study_mod.load_study(study_file, study_dir)
 
-    def stage(cmd, **kw):
+    def stage(cmd, optional=False, **kw):
         try:
             ctx.invoke(cmd, study_file=study_file, study_dir=study_dir, executor=executor, **kw)
         except SystemExit as exc:
             if exc.code not in (0, None, EXIT_RUNS_FAILED):
-                raise
+                if not optional:
+                    raise
+                click.echo("(no plan takes its factors from the screening: `all` goes on without it)", err=True)
 
     stage(plan_cmd)
     stage(run_cmd, plans=(), retry_failed=False, wait=False)
     if any(study_mod.is_two_level(p) for p in st.plans):
-        stage(screen_cmd)
-        if any(p.get("factors_from") for p in st.plans):
+        needed = any(p.get("factors_from") for p in st.plans)
+        stage(screen_cmd, optional=not needed)  # a two-level sweep too small to screen still gets its report
+        if needed:
             stage(run_cmd, plans=(), retry_failed=False, wait=False)
     stage(export_cmd, output=st.study_dir / "results.csv", fmt=None)
     stage(fit_cmd)

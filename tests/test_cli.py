@@ -57,3 +57,28 @@ def test_all_then_status_and_export(env, tmp_path):
     status = json.loads(cli("status", "--json", study, env=env).stdout)
     assert status["counts"] == {"pending": 0, "running": 0, "ok": 3, "failed": 3}
     assert {r["coded_x"] for r in status["runs"]} == set(frame.coded_x)
+
+
+def test_all_reports_a_two_level_sweep_too_small_to_screen(env, tmp_path):
+    """Two levels of one factor, two seeds each: no error estimate for a screening, and no plan needs one."""
+    study = write_study(tmp_path, {
+        "name": "two", "scene": "faulty", "factors": [{"name": "x", "low": -2.0, "high": 2.0, "unit": "m"}],
+        "replicates": 2, "plans": [{"name": "two", "design": "full_factorial", "levels": 2}]})
+    out = cli("all", study, env=env)
+    assert out.returncode == 0, out.stderr
+    assert "leaves no error estimate" in out.stderr and "goes on without it" in out.stderr
+    assert (tmp_path / "studies" / "two" / "report" / "report.html").exists()
+    # a plan that takes its factors from the screening still stops there
+    (tmp_path / "b").mkdir()
+    needs = write_study(tmp_path / "b", {
+        "name": "needs", "scene": "faulty", "factors": [{"name": "x", "low": -2.0, "high": 2.0, "unit": "m"}],
+        "replicates": 2, "plans": [{"name": "two", "design": "full_factorial", "levels": 2},
+                                   {"name": "rs", "design": "central_composite", "factors_from": "screen"}]})
+    stopped = cli("all", needs, env=env)
+    assert stopped.returncode != 0 and "leaves no error estimate" in stopped.stderr
+    assert "goes on without it" not in stopped.stderr
+    # a bad study file gets its key and reason from `all` too, not a traceback
+    (tmp_path / "b" / "study.yaml").write_text((tmp_path / "b" / "study.yaml").read_text().replace(
+        "central_composite", "ccd"))
+    bad = cli("all", needs, env=env)
+    assert bad.returncode == 2 and "Traceback" not in bad.stderr and "'ccd'" in bad.stderr
