@@ -334,7 +334,9 @@ def simulate(ctx):
     r_out = float(np.max(k.concave[:, 0]))
     half = r_out * math.sin(k.phi / 2)
     box = ((0.0, -half, float(k.mantle[0, 1])), (r_out, half, z_hop))
-    health_box = ((-r_out - 0.05, -r_out - 0.05, k.concave[0, 1] - 0.5), (r_out + 0.05, r_out + 0.05, z_hop + 0.5))
+    # a fragment squeezed out under the concave's bottom edge flies outwards until it falls below the
+    # discharge level: half a metre of room round the chamber (5 cm aborted two of fifteen runs)
+    health_box = ((-r_out - 0.5, -r_out - 0.5, k.concave[0, 1] - 0.5), (r_out + 0.5, r_out + 0.5, z_hop + 0.5))
     chamber = lambda c, r: in_sector(c, r, k, k.mantle[0, 1], z_hop, inner, outer, tilt_margin)  # noqa: E731
     # the feed layer: the hopper's top FEED_LAYER rock spacings; the bed below it is the choke-fed store
     z_feed = z_hop - FEED_LAYER * feed.spacing
