@@ -245,13 +245,19 @@ def _fit(study: Study) -> dict:
         raise StageOrderError(f"{study.path}: no finished run: `dem-cal run` first.")
     with Store(study.study_dir / "store.sqlite") as store:
         screen_result = store.analysis("screen")
-    models = {}
+    models, skipped = {}, []
     for response in list(study.responses) + [WALL_TIME]:
         for condition in sorted(frame.condition.unique()):
+            finite = int(np.isfinite(frame.loc[frame.condition == condition, response].astype(float)).sum())
+            need = len(_terms_for(study, response, screen_result)[1]) + 1  # a linear model's terms
+            if finite < need:  # the other runs of this condition failed: no surrogate, the report still comes
+                skipped.append(f"{response}@{condition}: {finite} finished run(s), a linear model needs {need}")
+                continue
             s = build_surrogate(study, frame, response, condition, screen_result)
             models[f"{response}@{condition}"] = {"response": response, "condition": condition,
                                                  **quality(s, study.surrogate["folds"])}
-    out = {"kind": study.surrogate["kind"], "models": models, "q2_threshold": study.surrogate["q2_threshold"]}
+    out = {"kind": study.surrogate["kind"], "models": models, "skipped": skipped,
+           "q2_threshold": study.surrogate["q2_threshold"]}
     with Store(study.study_dir / "store.sqlite") as store:
         store.save_analysis("fit", out)
     return out

@@ -82,3 +82,16 @@ def test_all_reports_a_two_level_sweep_too_small_to_screen(env, tmp_path):
         "central_composite", "ccd"))
     bad = cli("all", needs, env=env)
     assert bad.returncode == 2 and "Traceback" not in bad.stderr and "'ccd'" in bad.stderr
+
+
+def test_all_reports_when_a_condition_keeps_too_few_runs_for_a_surrogate(env, tmp_path):
+    """The high level fails in one condition: one finished run there, no surrogate, the report still comes."""
+    study = write_study(tmp_path, {
+        "name": "few", "scene": "faulty", "factors": [{"name": "x", "low": -2.0, "high": 2.0, "unit": "m"}],
+        "conditions": [{"name": "ok"}, {"name": "half", "mode": 7}],
+        "plans": [{"name": "two", "design": "full_factorial", "levels": 2}]})
+    out = cli("all", study, env=env)
+    assert out.returncode == 0, out.stderr
+    assert "3 ok, 1 failed" in out.stdout and "no surrogate for y@ok" not in out.stderr
+    assert "no surrogate for y@half: 1 finished run(s), a linear model needs 2" in out.stderr
+    assert (tmp_path / "studies" / "few" / "report" / "report.html").exists()

@@ -34,6 +34,8 @@ def simulate(ctx):
         os._exit(0)
     if mode == 6:
         raise SceneFailure("no_breakage", "injected: the specimen never failed")
+    if mode == 7 and x > 0:
+        raise SceneFailure("exploded", "injected: blew up at x > 0")
     time.sleep(ctx.params["sleep_s"])
     return {"responses": {"y": x * x}, "diagnostics": {}}
 
