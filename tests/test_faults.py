@@ -7,6 +7,7 @@ import json
 import os
 import subprocess
 import time
+from pathlib import Path
 
 import pytest
 
@@ -51,8 +52,9 @@ def test_a_hung_run_is_killed_with_its_whole_process_tree(tmp_path, fault_scenes
     pid = int((rd / "invocations.log").read_text().split()[0])
     time.sleep(0.5)
     assert not os.path.exists(f"/proc/{pid}")
-    left = subprocess.run(["pgrep", "-f", "sleep 600"], capture_output=True, text=True).stdout.split()
-    assert left == [], f"processes left running: {left}"
+    grandchild = Path(f"/proc/{int((rd / 'grandchild.pid').read_text())}/stat")
+    alive = grandchild.exists() and grandchild.read_text().rsplit(")", 1)[1].split()[0] != "Z"  # a zombie is dead
+    assert not alive, f"the run's grandchild ({grandchild.parent}) is left running"
 
 
 def test_batch_goes_on_and_records_failures(tmp_path, fault_scenes):

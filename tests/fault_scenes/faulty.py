@@ -22,7 +22,8 @@ def simulate(ctx):
     if mode == 2:
         os.abort()  # SIGABRT, like a failed C++ assertion
     if mode == 3:
-        os.system("sleep 600 &")  # a grandchild that must die with the run
+        # a grandchild that must die with the run; its pid is left for the test to look up
+        os.system("sleep 600 & echo $! > %s" % os.path.join(ctx.run_dir, "grandchild.pid"))
         time.sleep(600)
     if mode == 4:
         O.bodies.append(utils.sphere((0, 0, 0), 0.01))
