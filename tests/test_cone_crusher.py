@@ -91,6 +91,12 @@ def test_a_short_run_feeds_crushes_and_discharges_fragments(short_run):
     for key in ("power_W", "mantle_force_N", "mantle_vertical_force_N", "hydroset_pressure_Pa", "specific_energy_J_kg"):
         assert math.isfinite(r[key]), key
     assert r["power_W"] > 0 and r["mantle_vertical_force_N"] > 0
+    # the test level's softened rock: modulus and bond strength divided alike (the same strain to break)
+    params = json.loads((Path(out["run_dir"]) / "params.json").read_text())["params"]
+    soft = params["modulus_reduction"]
+    assert soft == 5.0
+    assert out["diagnostics"]["rock_young_modulus_Pa"] == pytest.approx(params["young_modulus_Pa"] / soft)
+    assert out["diagnostics"]["bond_tensile_strength_Pa"] == pytest.approx(params["bond_tensile_strength_Pa"] / soft)
     series = pd.read_csv(f"{out['run_dir']}/series.csv")
     machine = series[series.series == "machine"]
     assert machine.discharged_mass_kg.is_monotonic_increasing

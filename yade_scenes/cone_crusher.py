@@ -299,7 +299,8 @@ def simulate(ctx):
     with ctx.timer("packing_cell_s"):  # before anything else: the packing cell is built in a reset scene
         cell = meta_particles.periodic_cell(p["fraction_radius_m"], 1.0, 0.0, 0.2, int(p["cell_spheres"]), ctx.seed)
     mu = math.atan
-    E, nu = p["young_modulus_Pa"], p["poisson_ratio"]
+    soft = p["modulus_reduction"]  # the modulus and the bond strengths together: the same strain to break
+    E, nu, strength = p["young_modulus_Pa"] / soft, p["poisson_ratio"], p["bond_tensile_strength_Pa"] / soft
     rock = O.materials.append(FrictMat(young=E, poisson=nu, density=p["density_kg_m3"], frictionAngle=mu(p["friction_pp"])))
     liner = O.materials.append(FrictMat(young=E, poisson=nu, density=7800.0, frictionAngle=mu(p["friction_pw"])))
     side = O.materials.append(FrictMat(young=E, poisson=nu, density=7800.0, frictionAngle=mu(p["side_wall_friction"])))
@@ -307,7 +308,7 @@ def simulate(ctx):
     mindlin = Ip2_FrictMat_FrictMat_MindlinPhys(en=MatchMaker(algo="val", val=e), es=MatchMaker(algo="val", val=e))
     ig2, aabb, jcf = Ig2_Sphere_Sphere_ScGeom(), Bo1_Sphere_Aabb(), Ip2_JCFpmMat_JCFpmMat_JCFpmPhys()
     bonder = meta_particles.Bonder(jcf, ig2, aabb, E, p["stiffness_ratio"], mu(p["friction_pp"]), p["density_kg_m3"],
-                                   p["bond_tensile_strength_Pa"], p["bond_shear_ratio"] * p["bond_tensile_strength_Pa"],
+                                   strength, p["bond_shear_ratio"] * strength,
                                    p["interaction_range"])
     feed = rock_feed.Feed(p, template, O.materials[rock], rng, (cell, bonder), one_by_one=True)
     with ctx.timer("build_s"):
@@ -344,7 +345,6 @@ def simulate(ctx):
         raise SceneFailure("bad_params", "hopper_height_m %.3g is less than the feed layer: it must exceed %.3g m"
                            % (p["hopper_height_m"], FEED_LAYER * feed.spacing))
     hopper = lambda c, r: in_sector(c, r, k, z_feed, z_hop, inner, outer, tilt_margin)  # noqa: E731
-    share = k.share
     r_foot = lambda z: float(np.interp(z, k.mantle_capped[:, 1], k.mantle_capped[:, 0], left=np.nan, right=0.0)) - k.gamma * (k.pivot[2] - z)  # noqa: E731
 
     leaks = {"inside_mantle": 0, "beyond_concave": 0, "past_side_wall": 0, "above_hopper": 0}
@@ -365,7 +365,7 @@ def simulate(ctx):
         return False
     replaced_all = p["replacement"] == "at_time" and p["replace_time_s"] <= 0  # then the first fill is breakable
     with ctx.timer("build_s"):
-        feed.fill(chamber, box[0], box[1], (0, 0, -p["fill_speed_m_s"]), 1.0 if replaced_all else 0.0, tries=400)
+        feed.fill(chamber, box[0], box[1], (0, 0, -p["fill_speed_m_s"]), float(replaced_all), tries=400)
 
     sample_steps = max(1, int(round(p["sample_interval_s"] / O.dt)))
     z_out = p["discharge_level_m"]
@@ -441,15 +441,15 @@ def simulate(ctx):
             # settling bed leaves room (a dense start, as if choke fed before the crusher started); then the
             # feed comes at the set rate into the hopper's top layer where there is room: when the room, not
             # the rate, limits it, the hopper keeps a standing bed (choke feed)
-            owed = min(owed + p["feed_rate_kg_s"] * share * sample_steps * O.dt, OWED_ROCKS * rock_mass)
+            owed = min(owed + p["feed_rate_kg_s"] * k.share * sample_steps * O.dt, OWED_ROCKS * rock_mass)
             full = O.time < k.start
             if full:
-                feed.fill(chamber, box[0], box[1], (0, 0, -p["fill_speed_m_s"]), 1.0 if replaced_all else 0.0, tries=40,
+                feed.fill(chamber, box[0], box[1], (0, 0, -p["fill_speed_m_s"]), float(replaced_all), tries=40,
                           clear_of_rocks=True)
                 owed = 0.0
             elif owed > rock_mass:
                 before = feed.fed_mass
-                feed.fill(hopper, (box[0][0], box[0][1], z_feed), box[1], (0, 0, -0.5), 1.0 if replaced_all else 0.0,
+                feed.fill(hopper, (box[0][0], box[0][1], z_feed), box[1], (0, 0, -0.5), float(replaced_all),
                           owed, tries=30, clear_of_rocks=True)
                 owed -= feed.fed_mass - before
                 full = owed > rock_mass
@@ -459,24 +459,29 @@ def simulate(ctx):
             spheres = sum(len(v[1]) for v in feed.rocks.values())
             max_spheres = max(max_spheres, spheres)
             psi = k.close_azimuth(O.time)
-            rows.append((O.time, discharged_mass / share, feed.fed_mass / share, in_chamber / share, len(bonds),
-                         len(break_z), means[0] / share, means[1] / share, means[2] / share, -means[3] / share,
-                         control.spin, math.remainder(psi, 2 * math.pi), spheres, float(full), means[4] / share))
+            rows.append((O.time, discharged_mass / k.share, feed.fed_mass / k.share, in_chamber / k.share, len(bonds),
+                         len(break_z), means[0] / k.share, means[1] / k.share, means[2] / k.share, -means[3] / k.share,
+                         control.spin, math.remainder(psi, 2 * math.pi), spheres, float(full), means[4] / k.share))
             a_now, a_want = control.axis_now(), k.axis(psi)
             kin_rows.append((O.time, float(np.arccos(np.clip(a_now @ a_want, -1, 1))), float(np.arccos(np.clip(a_now[2], -1, 1))),
                              math.atan2(-a_now[1], -a_now[0]), control.spin_angle(psi)))
             if O.iter % 500 < sample_steps:
                 scene_kit.check_health(health_box[0], health_box[1], p["max_speed_m_s"])
     out = respond(ctx, p, k, np.array(rows), np.array(kin_rows), product, residence, break_z, bonds_made, feed,
-                  share, max_spheres, len(replaced_at))
+                  max_spheres, len(replaced_at))
     out["responses"]["lost_mass_fraction"] = lost_mass / feed.fed_mass if feed.fed_mass else 0.0
     out["diagnostics"]["leaked_spheres"] = leaks
+    # what YADE was given after modulus_reduction: the rock's contact modulus and the bonds' strength
+    bonding = [m for m in O.materials if m.__class__.__name__ == "JCFpmMat" and m.type > 0]
+    out["diagnostics"]["rock_young_modulus_Pa"] = O.materials[rock].young
+    out["diagnostics"]["bond_tensile_strength_Pa"] = bonding[0].tensileStrength if bonding else None
     out["diagnostics"]["first_leaks"] = leak_log
     return out
 
 
-def respond(ctx, p, k, rows, kin, product, residence, break_z, bonds_made, feed, share, max_spheres, replaced):
+def respond(ctx, p, k, rows, kin, product, residence, break_z, bonds_made, feed, max_spheres, replaced):
     """Steady-window responses and the series."""
+    share = k.share
     t = rows[:, 0]
     # the window is a whole number of eccentric cycles ending at the last sample: the mantle loads and
     # unloads the bed once per cycle, and a part cycle weighs one of the two

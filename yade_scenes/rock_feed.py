@@ -73,9 +73,7 @@ class Feed:
 
     def clear_of_rocks(self, inside, z_lo, z_hi):
         """``inside`` that also keeps a new rock's ball off the spheres of the rocks between the heights."""
-        centres, radii = self.spheres()
-        near = (centres[:, 2] + radii > z_lo - self.spacing) & (centres[:, 2] - radii < z_hi + self.spacing)
-        centres, radii = centres[near], radii[near]
+        centres, radii = self.spheres(z_lo - self.spacing, z_hi + self.spacing)
         return lambda c, r: not np.any(np.linalg.norm(centres - c, axis=1) < r + radii) and inside(c, r)
 
     def add(self, centres, sizes, velocity, breakable_fraction=0.0, max_mass=float("inf")):
@@ -139,12 +137,21 @@ class Feed:
         else:
             O.bodies.erase(i, len(ms) > 1 or i not in ms)
 
-    def spheres(self):
-        """(n x 3 centres, radii) of every sphere of the rocks."""
+    def spheres(self, z_lo=-np.inf, z_hi=np.inf):
+        """(n x 3 centres, radii) of the spheres of the rocks that reach between the heights (all by default).
+
+        A clump is passed over by its centre when the heights are a rock's size away (reading its
+        members is most of the cost of a top-up under choke feed); a meta-particle's pieces may be
+        anywhere, so each sphere is looked at.
+        """
         c, r = [], []
-        for _, ms in self.rocks.values():
+        reach = self.extent * self.d_max
+        for key, (_, ms) in self.rocks.items():
+            if key not in self.meta_bonds and not z_lo - reach < O.bodies[key].state.pos[2] < z_hi + reach:
+                continue
             for j in ms:
                 b = O.bodies[j]
-                c.append((b.state.pos[0], b.state.pos[1], b.state.pos[2]))
-                r.append(b.shape.radius)
+                if z_lo < b.state.pos[2] + b.shape.radius and b.state.pos[2] - b.shape.radius < z_hi:
+                    c.append((b.state.pos[0], b.state.pos[1], b.state.pos[2]))
+                    r.append(b.shape.radius)
         return np.asarray(c).reshape(-1, 3), np.asarray(r)
