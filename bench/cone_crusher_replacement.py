@@ -8,8 +8,12 @@ first fill and feed: `replacement=at_time` (every host clump becomes a bonded me
 mantle starts, and every rock fed later is made one) against `replacement=position` (a host becomes
 one when its centre first drops below `damage_level_m`).  Prints per run the stepping wall and CPU
 time, the steps, the most spheres in the scene and the product size (P50, P80, passing the CSS);
-then the speed-up (stepping time at_time / position) and the product's difference, against the
-stated tolerance (P50 and P80 within 15 %: at this fidelity a fragment is a handful of spheres).
+then the speed-up (stepping time at_time / position; over the whole run, and after the mantle starts,
+where the modes differ: before it the first fill settles, and position-triggered replacement already
+bonds the rocks below the damage level) and the product's difference, against the stated tolerance
+(P50 and P80 within 15 %: at this fidelity a fragment is a handful of spheres).  A deeper hopper
+(``hopper_height_m=0.45``) keeps more rocks waiting as clumps; its first fill falls further, so give
+it a later ``mantle_start_s`` (at_time replaces then: a rock made breakable in flight breaks on landing).
 """
 import json
 import resource
@@ -31,21 +35,24 @@ def main(level: str, sets: dict, seed: int = 3) -> None:
     cpu = resource.getrusage(resource.RUSAGE_CHILDREN)
     print("level %s; CPU time of both YADE runs together: %.1f s user + %.1f s system"
           % (level, cpu.ru_utime, cpu.ru_stime))
-    print("%-9s %8s %10s %9s %8s %10s %10s %9s %9s" % ("mode", "status", "stepping_s", "steps", "spheres",
-                                                         "replaced", "P50_mm", "P80_mm", "pass_CSS"))
+    print("%-9s %8s %10s %11s %9s %8s %10s %10s %9s %9s" % ("mode", "status", "stepping_s", "after_start", "steps",
+                                                              "spheres", "replaced", "P50_mm", "P80_mm", "pass_CSS"))
     for mode, out in results.items():
         if out["status"] != "ok":
             print("%-9s failed: %s" % (mode, out.get("reason")))
             return
         d, r = out["diagnostics"], out["responses"]
-        print("%-9s %8s %10.1f %9d %8d %10d %10.2f %9.2f %9.3f" % (
-            mode, out["status"], d["timings_s"]["stepping_s"], d["steps"], r["max_spheres"], r["replaced_rocks"],
+        print("%-9s %8s %10.1f %11.1f %9d %8d %10d %10.2f %9.2f %9.3f" % (
+            mode, out["status"], d["timings_s"]["stepping_s"], d["stepping_after_mantle_start_s"], d["steps"],
+            r["max_spheres"], r["replaced_rocks"],
             r["product_p50_m"] * 1e3, r["product_p80_m"] * 1e3, r["product_passing_css"]))
     a, b = results["at_time"], results["position"]
     speedup = a["diagnostics"]["timings_s"]["stepping_s"] / b["diagnostics"]["timings_s"]["stepping_s"]
+    moving = a["diagnostics"]["stepping_after_mantle_start_s"] / b["diagnostics"]["stepping_after_mantle_start_s"]
     diffs = {q: b["responses"][q] / a["responses"][q] - 1 for q in ("product_p50_m", "product_p80_m")}
     same = all(abs(v) <= TOLERANCE for v in diffs.values())
-    print("speed-up of position-triggered replacement (stepping time at_time / position): %.2fx (goal 3x)" % speedup)
+    print("speed-up of position-triggered replacement (stepping time at_time / position): %.2fx (goal 3x); "
+          "after the mantle starts (at_time replaces then): %.2fx" % (speedup, moving))
     print("product, position vs at_time: P50 %+.1f %%, P80 %+.1f %% -> %s the %.0f %% tolerance"
           % (diffs["product_p50_m"] * 100, diffs["product_p80_m"] * 100, "within" if same else "outside",
              TOLERANCE * 100))

@@ -35,6 +35,7 @@ sector of ``sector_angle_rad`` centred on the x axis between two low-friction si
 import math
 import os
 import sys
+import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(sys.argv[0])))
 import clump_templates  # noqa: E402
@@ -379,8 +380,11 @@ def simulate(ctx):
     lost_mass = 0.0
     rock_mass = p["density_kg_m3"] * math.pi / 6 * p["size_m"] ** 3  # size_m is the equivalent-volume diameter
     max_spheres = 0
+    moving_since = None  # wall clock when the mantle started: the two replacement modes differ most after it
     with ctx.timer("stepping_s"):
         while O.time < p["max_time_s"]:
+            if moving_since is None and O.time >= k.start:
+                moving_since = time.perf_counter()
             scene_kit.advance(sample_steps)
             lost_mass += remove_leaks(feed, leaked)
             keys, pos, speed = feed.positions()
@@ -467,10 +471,12 @@ def simulate(ctx):
                              math.atan2(-a_now[1], -a_now[0]), control.spin_angle(psi)))
             if O.iter % 500 < sample_steps:
                 scene_kit.check_health(health_box[0], health_box[1], p["max_speed_m_s"])
+    moving_s = time.perf_counter() - moving_since if moving_since else 0.0
     out = respond(ctx, p, k, np.array(rows), np.array(kin_rows), product, residence, break_z, bonds_made, feed,
                   max_spheres, len(replaced_at))
     out["responses"]["lost_mass_fraction"] = lost_mass / feed.fed_mass if feed.fed_mass else 0.0
     out["diagnostics"]["leaked_spheres"] = leaks
+    out["diagnostics"]["stepping_after_mantle_start_s"] = moving_s
     # what YADE was given after modulus_reduction: the rock's contact modulus and the bonds' strength
     bonding = [m for m in O.materials if m.__class__.__name__ == "JCFpmMat" and m.type > 0]
     out["diagnostics"]["rock_young_modulus_Pa"] = O.materials[rock].young
