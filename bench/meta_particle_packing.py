@@ -38,7 +38,7 @@ def main():
         t0 = time.perf_counter()
         cell = meta_particles.periodic_cell(RADIUS, spec["fine_size_ratio"], spec["fine_volume_fraction"],
                                             spec["radius_spread"], 1500, seed=0)
-        cell_phi = meta_particles.solid_fraction(cell[1], cell[2] ** 3)
+        cell_phi = meta_particles.solid_fraction(cell[1], float(np.prod(cell[2])))
         build = time.perf_counter() - t0
         for ratio in SIZES:
             for protrusion in (0.0, 0.5):

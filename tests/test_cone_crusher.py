@@ -86,6 +86,8 @@ def test_a_short_run_feeds_crushes_and_discharges_fragments(short_run):
     assert out["status"] == "ok", out.get("reason")
     r = out["responses"]
     assert r["replaced_rocks"] >= 1 and r["broken_bond_fraction"] > 0  # at least one meta-particle broke
+    # spheres wholly inside their hosts fill less of them than a dense packing does (0.64)
+    assert 0.1 < r["meta_solid_fraction"] < 0.64
     assert r["discharged_pieces"] >= 2 and r["product_bonded_fraction"] > 0  # fragments left the chamber
     assert r["capacity_kg_s"] > 0 and r["product_p50_m"] > 0
     for key in ("power_W", "mantle_force_N", "mantle_vertical_force_N", "hydroset_pressure_Pa", "specific_energy_J_kg"):

@@ -104,6 +104,10 @@ def test_host_replacement_bonds_each_meta_particle_to_itself_only(tmp_path):
     assert out.returncode == 0, out.stderr[-2000:]
     got = json.loads(out.stdout.strip().splitlines()[-1])
     assert len(got["clusters"]) == 10 and got["total_bonds"] > 100
+    # the cell tiles along each of its own edges: no tile overlaps its neighbour (the packing's own
+    # overlaps are ~1e-4 of a radius); tiled with its x edge, this cell's spheres overlapped by 0.42 of
+    # their radii's sum and its ten meta-particles had 471 bonds against 402
+    assert got["tile_overlap"] < 0.01, got["cell_edges_m"]
     assert got["near_pairs"] > 0  # neighbours were within the bonding range...
     assert got["foreign_bonds"] == 0 and got["wall_bonds"] == 0  # ...and still no bond crosses
     for c in got["clusters"]:

@@ -552,6 +552,7 @@ def respond(ctx, p, k, rows, kin, product, residence, break_z, bonds_made, feed,
         "nutation_angle_rad": k.gamma, "mantle_lift_m": k.lift,
         "mantle_spin_Hz": float(rows[-1, 10]) / (2 * math.pi),
         "replaced_rocks": float(replaced), "too_small_rocks": float(len(feed.too_small)),
+        "meta_solid_fraction": float(np.mean(feed.solid_fractions)) if feed.solid_fractions else float("nan"),
         "max_spheres": float(max_spheres),
         "discharged_pieces": float(len(product)),
     }

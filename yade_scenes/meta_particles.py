@@ -81,7 +81,7 @@ def _loose_cloud(radii, solid_fraction, rng):
 
 
 def periodic_cell(radius_m, fine_size_ratio, fine_volume_fraction, radius_spread, spheres, seed):
-    """A dense periodic packing: (centres (n, 3), radii (n,), cell edge) in m; cached on disk.
+    """A dense periodic packing: (centres (n, 3), radii (n,), cell edges (3,)) in m; cached on disk.
 
     Frictionless isotropic compression (``PeriTriaxController``, strain rate
     capped at 10/s) of a loose cloud to a mean stress of 1e-4 of the contact
@@ -133,8 +133,10 @@ def periodic_cell(radius_m, fine_size_ratio, fine_volume_fraction, radius_spread
 
     sp, _ = scene_kit.cached_pack(key, build)
     data = np.array([(c[0], c[1], c[2], r) for c, r in sp], dtype=float)
-    edge = float(sp.cellSize[0])
-    return np.mod(data[:, :3], edge), data[:, 3], edge
+    # the stress-controlled cell ends a few per cent longer on some axes than others: tiling it
+    # with one edge overlapped or parted the tiles along those axes
+    edges = np.array([sp.cellSize[k] for k in range(3)], dtype=float)
+    return np.mod(data[:, :3], edges), data[:, 3], edges
 
 
 def stl_depth(triangles, samples=20000, seed=0):
@@ -169,7 +171,7 @@ def fill(depth, lo, hi, cell, rng, protrusion=0.0):
     (0: wholly inside, 1: centre inside).  The tiling starts at a random
     offset so two rocks of one shape differ.  Returns (centres, radii).
     """
-    centres, radii, edge = cell
+    centres, radii, edge = cell  # edge: the cell's three edge lengths
     lo = np.asarray(lo, float)
     hi = np.asarray(hi, float)
     start = lo - rng.random(3) * edge

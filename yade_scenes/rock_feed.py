@@ -50,6 +50,7 @@ class Feed:
         self.fed_mass = 0.0
         self.meta_bonds = {}  # key of a meta-particle -> (sphere ids, bonds made)
         self.too_small = set()  # clumps that cannot hold one fraction sphere (with one_by_one)
+        self.solid_fractions = []  # per meta-particle made: its spheres' volume over its host's
 
     def fill(self, inside, lo, hi, velocity, breakable_fraction=0.0, max_mass=float("inf"), tries=40,
              clear_of_rocks=False):
@@ -113,6 +114,9 @@ class Feed:
         renamed = {}
         for host, cluster in pairs:
             mass, _ = self.rocks.pop(host)
+            # the host's mass is kept, so the spheres are denser than the rock by 1 / this
+            spheres = sum(4.0 / 3.0 * np.pi * O.bodies[j].shape.radius ** 3 for j in cluster)
+            self.solid_fractions.append(spheres * p["density_kg_m3"] / mass)
             self.rocks[cluster[0]] = (mass, cluster)
             self.meta_bonds[cluster[0]] = (cluster, len(meta_particles.intact_bonds(cluster)))
             renamed[host] = cluster[0]

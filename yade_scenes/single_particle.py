@@ -280,7 +280,7 @@ def simulate(ctx):
     }
     return {"responses": responses, "diagnostics": {"cell_spheres": int(len(cell[1])),
                                                     "cell_solid_fraction": meta_particles.solid_fraction(
-                                                        cell[1], cell[2] ** 3)}}
+                                                        cell[1], float(np.prod(cell[2])))}}
 
 
 if __name__ == "__main__":

@@ -6,6 +6,8 @@ Usage: python3 meta_particle_hosts.py CACHE_DIR -> one JSON line (run by tests/t
   wall_bonds: bonds touching the floor
   max_distance_change: largest relative change of a bonded pair's distance over 4000 steps under gravity
   broken: bonds broken meanwhile; near_pairs: sphere pairs of different meta-particles within the bonding range
+  tile_overlap: deepest overlap of two spheres of the cell tiled twice a side, over their radii's sum
+  cell_edges_m: the periodic cell's three edge lengths
 """
 import json
 import os
@@ -27,6 +29,13 @@ from yade.wrapper import (  # noqa: E402
 
 size = 0.01
 cell = meta_particles.periodic_cell(size / 7, 0.4, 0.0, 0.2, 300, seed=0)
+# tiled over two cells a side, the cell's spheres overlap no more than in the packing itself
+tc, tr = meta_particles.fill(lambda pts: np.full(len(pts), np.inf), (0.0,) * 3, 2 * cell[2], cell,
+                             np.random.default_rng(0))
+touch = tr[:, None] + tr[None]
+gap = np.linalg.norm(tc[:, None] - tc[None], axis=2) / touch - 1.0
+np.fill_diagonal(gap, np.inf)
+tile_overlap = float(-gap.min())
 O.reset()
 ip2, ig2, aabb = Ip2_JCFpmMat_JCFpmMat_JCFpmPhys(), Ig2_Sphere_Sphere_ScGeom(), Bo1_Sphere_Aabb()
 law = Law2_ScGeom_JCFpmPhys_JointedCohesiveFrictionalPM()
@@ -94,7 +103,8 @@ for c in clusters:
     c.update(mass=float(m.sum()), spheres=len(bodies), bonds=sum(1 for a, b in bonds if owner[a] == owner[b] and
                                                                  a in set(c["ids"])))
     c.pop("ids")
-print(json.dumps({"clusters": clusters, "foreign_bonds": foreign, "wall_bonds": wall, "near_pairs": near,
+print(json.dumps({"clusters": clusters, "tile_overlap": tile_overlap, "cell_edges_m": cell[2].tolist(),
+                  "foreign_bonds": foreign, "wall_bonds": wall, "near_pairs": near,
                   "max_distance_change": float(np.max(np.abs(after - before) / before)),
                   "broken": int(law.nbTensCracks + law.nbShearCracks - broken0), "total_bonds": len(bonds)}))
 sys.stdout.flush()
