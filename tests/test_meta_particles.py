@@ -96,6 +96,25 @@ def test_fill_keeps_only_spheres_inside_the_rock():
     assert len(r2) > len(r) and np.all(np.linalg.norm(c2, axis=1) <= 0.4 + 1e-12)  # centres inside
 
 
+def test_triangle_distances_inside_beyond_an_edge_and_beyond_a_corner():
+    a, b, c = np.array([[0.0, 0, 0]]), np.array([[1.0, 0, 0]]), np.array([[0.0, 1, 0]])
+    points = [(0.2, 0.2, 0.5),    # over the face: its height
+              (0.2, 0.2, -0.3),   # under it
+              (0.5, -1.0, 0.0),   # beyond the edge a-b, in the plane
+              (1.0, 1.0, 1.0),    # beyond the edge b-c: to its midpoint
+              (-1.0, -1.0, 0.0)]  # beyond the corner a
+    got = mp.triangle_distances(np.array(points), a, b, c)[:, 0]
+    assert got == pytest.approx([0.5, 0.3, 1.0, math.sqrt(0.5 + 1.0), math.sqrt(2.0)])
+    # against brute force over samples of the triangle
+    rng = np.random.default_rng(3)
+    uv = rng.random((200000, 2))
+    uv[uv.sum(axis=1) > 1] = 1 - uv[uv.sum(axis=1) > 1]
+    samples = uv[:, :1] * (b - a) + uv[:, 1:] * (c - a)
+    probe = rng.normal(size=(20, 3))
+    brute = np.linalg.norm(probe[:, None] - samples[None], axis=2).min(axis=1)
+    assert mp.triangle_distances(probe, a, b, c)[:, 0] == pytest.approx(brute, abs=5e-3)
+
+
 @requires_yade
 def test_host_replacement_bonds_each_meta_particle_to_itself_only(tmp_path):
     out = subprocess.run(["/usr/bin/python3", str(ROOT / "tests" / "yade_checks" / "meta_particle_hosts.py"),
@@ -110,6 +129,12 @@ def test_host_replacement_bonds_each_meta_particle_to_itself_only(tmp_path):
     assert got["tile_overlap"] < 0.01, got["cell_edges_m"]
     assert got["near_pairs"] > 0  # neighbours were within the bonding range...
     assert got["foreign_bonds"] == 0 and got["wall_bonds"] == 0  # ...and still no bond crosses
+    # the spheres protruding from a host (protrusion 0.5) are trimmed to the room: the new meta-particles
+    # overlap their neighbours and the floor no more than their hosts did (untrimmed, the first round's
+    # spheres went 0.12 mm into the floor its hosts rested on)
+    assert got["trimmed_spheres"] > 0
+    for (spheres_before, floor_before), (spheres_after, floor_after) in got["overlaps_m"]:
+        assert spheres_after <= spheres_before + 1e-6 and floor_after <= floor_before + 1e-6
     for c in got["clusters"]:
         assert c["bonds"] >= c["spheres"] - 1  # enough to hold together
         assert c["mass"] == pytest.approx(c["host_mass"], rel=1e-12)  # mass kept

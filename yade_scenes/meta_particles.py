@@ -36,6 +36,7 @@ from scipy.special import gamma
 import clump_templates
 
 DISTRIBUTIONS = ("equal", "weibull", "normal")
+MIN_TRIM = 0.5  # a protruding sphere trimmed below this share of its radius is left out
 
 
 def fraction_radii(n, radius_m, fine_size_ratio, fine_volume_fraction, radius_spread, rng):
@@ -282,17 +283,21 @@ class Bonder:
         return [(a, b) for a, b, _ in bonds]
 
 
-def add_spheres(centres, radii, material, mass_kg, velocity=(0, 0, 0), angular_velocity=(0, 0, 0), centre=None):
+def add_spheres(centres, radii, material, mass_kg, velocity=(0, 0, 0), angular_velocity=(0, 0, 0), centre=None,
+                mass_radii=None):
     """Append fraction spheres whose masses sum to ``mass_kg`` (shared in proportion to volume); their ids.
 
     The velocity field is that of a rigid body (``velocity`` at ``centre`` plus
-    ``angular_velocity`` x r), so a replaced host keeps its motion.
+    ``angular_velocity`` x r), so a replaced host keeps its motion.  The mass
+    is shared by the volumes of ``mass_radii`` when given (a sphere trimmed to
+    the room keeps its full size's mass: its contact stiffness falls with its
+    radius, so the time step stays stable).
     """
     from yade import utils
     import scene_kit
 
     O = scene_kit.O
-    vol = 4.0 / 3.0 * math.pi * np.asarray(radii) ** 3
+    vol = 4.0 / 3.0 * math.pi * np.asarray(radii if mass_radii is None else mass_radii) ** 3
     rho = mass_kg / vol.sum()
     c0 = np.asarray(centre if centre is not None else centres.mean(axis=0), float)
     v0 = np.asarray(velocity, float)
@@ -307,32 +312,125 @@ def add_spheres(centres, radii, material, mass_kg, velocity=(0, 0, 0), angular_v
     return ids
 
 
+def triangle_distances(points, a, b, c):
+    """Distances (n x m) from points (n x 3) to triangles with corners a, b, c (m x 3 each)."""
+    p = np.asarray(points, float)[:, None, :]
+    a, b, c = (np.asarray(v, float)[None] for v in (a, b, c))
+    normal = np.cross(b - a, c - a)
+    normal = normal / np.linalg.norm(normal, axis=2, keepdims=True)
+    height = np.sum((p - a) * normal, axis=2)
+    foot = p - height[..., None] * normal
+    inside = np.ones(height.shape, bool)
+    edges = []
+    for u, v in ((a, b), (b, c), (c, a)):
+        inside &= np.sum(np.cross(v - u, foot - u) * normal, axis=2) >= 0
+        t = np.clip(np.sum((p - u) * (v - u), axis=2) / np.sum((v - u) ** 2, axis=2), 0.0, 1.0)
+        edges.append(np.linalg.norm(p - (u + t[..., None] * (v - u)), axis=2))
+    return np.where(inside, np.abs(height), np.min(edges, axis=0))
+
+
+class Room:
+    """The free room round new meta-particles: the spheres, facets and walls in the scene now.
+
+    A sphere allowed to protrude from its host (``fill``'s ``protrusion``) may
+    reach a neighbour the host only touched; ``trim`` shrinks it to the room
+    there, so replacing a host in a bed overlaps its neighbours no more than
+    the host did (a dense test-level bed replaced at once with full
+    protrusion blew up at 56 m/s).  New spheres join the room as they are
+    made, so the hosts of one batch trim against each other in turn.
+    """
+
+    def __init__(self):
+        from yade.wrapper import Facet, Sphere, Wall
+        import scene_kit
+
+        ids, centres, radii, corners, walls = [], [], [], [], []
+        for body in scene_kit.O.bodies:
+            if body is None:
+                continue
+            st = body.state
+            if isinstance(body.shape, Sphere):
+                ids.append(body.id)
+                centres.append(tuple(st.pos))
+                radii.append(body.shape.radius)
+            elif isinstance(body.shape, Facet):
+                corners.append([tuple(st.pos + st.ori * v) for v in body.shape.vertices])
+            elif isinstance(body.shape, Wall):
+                walls.append((body.shape.axis, st.pos[body.shape.axis]))
+        self.ids = np.asarray(ids, int)
+        self.centres = np.asarray(centres, float).reshape(-1, 3)
+        self.radii = np.asarray(radii, float)
+        self.corners = np.asarray(corners, float).reshape(-1, 3, 3)
+        self.walls = walls
+
+    def trim(self, centres, radii, depth, skip):
+        """Radii shrunk to the room: at most the distance to the nearest body not in ``skip``.
+
+        ``depth``: each centre's distance inside the host; a sphere is never
+        trimmed below it (that much lies inside the host, as the host did).
+        """
+        reach = radii.max()
+        lo, hi = centres.min(axis=0) - reach, centres.max(axis=0) + reach
+        room = np.full(len(radii), np.inf)
+        near = ~np.isin(self.ids, list(skip)) & np.all((self.centres + self.radii[:, None] > lo)
+                                                       & (self.centres - self.radii[:, None] < hi), axis=1)
+        if near.any():
+            gaps = np.linalg.norm(centres[:, None] - self.centres[near][None], axis=2) - self.radii[near][None]
+            room = np.minimum(room, gaps.min(axis=1))
+        close = np.all((self.corners.max(axis=1) > lo) & (self.corners.min(axis=1) < hi), axis=1)
+        if close.any():
+            tri = self.corners[close]
+            room = np.minimum(room, triangle_distances(centres, tri[:, 0], tri[:, 1], tri[:, 2]).min(axis=1))
+        for axis, at in self.walls:
+            room = np.minimum(room, np.abs(centres[:, axis] - at))
+        return np.minimum(radii, np.maximum(room, depth))
+
+    def swap(self, gone, ids, centres, radii):
+        """The host's spheres ``gone`` leave the room, the new spheres join it."""
+        keep = ~np.isin(self.ids, list(gone))
+        self.ids = np.concatenate([self.ids[keep], ids])
+        self.centres = np.vstack([self.centres[keep], centres])
+        self.radii = np.concatenate([self.radii[keep], radii])
+
+
 def replace_hosts(host_ids, cell, bonder, rng, distribution="equal", cv=0.0, protrusion=0.0):
     """Replace host bodies (spheres or clumps) by bonded meta-particles in their place; new id lists.
 
     Each host's volume (the union of its spheres, so its position and
     orientation come with it) is filled from ``cell``; the host's mass,
-    velocity and spin go to the new spheres; the host is erased.  All new
-    meta-particles are bonded in one step.
+    velocity and spin go to the new spheres; the host is erased.  With
+    ``protrusion`` the spheres reaching out of the host are trimmed to the
+    free room (``Room``) and those trimmed below ``MIN_TRIM`` of their radius
+    are left out.  All new meta-particles are bonded in one step.
     """
     import scene_kit
 
     O = scene_kit.O
+    room = Room() if protrusion > 0 else None
     clusters = []
     for hid in host_ids:
         host = O.bodies[hid]
         members = [O.bodies[m] for m in host.shape.members.keys()] if host.isClump else [host]
         mc = np.array([[m.state.pos[k] for k in range(3)] for m in members])
         mr = np.array([m.shape.radius for m in members])
-        centres, radii = fill(union_depth(mc, mr), (mc - mr[:, None]).min(axis=0), (mc + mr[:, None]).max(axis=0),
-                              cell, rng, protrusion)
+        depth = union_depth(mc, mr)
+        centres, full = fill(depth, (mc - mr[:, None]).min(axis=0), (mc + mr[:, None]).max(axis=0),
+                             cell, rng, protrusion)
+        radii = full
+        if room is not None and len(full):
+            radii = room.trim(centres, full, depth(centres), [m.id for m in members])
+            kept = radii >= MIN_TRIM * full
+            centres, radii, full = centres[kept], radii[kept], full[kept]
         if len(radii) == 0:
             raise ValueError("host %d is smaller than one fraction sphere: lower the fraction radius" % hid)
         st = host.state
         pos = np.array([st.pos[k] for k in range(3)])
         mass, vel, spin = st.mass, tuple(st.vel), tuple(st.angVel)
         O.bodies.erase(hid, host.isClump)  # a clump goes with its members
-        clusters.append(add_spheres(centres, radii, bonder.bonding_material(), mass, vel, spin, pos))
+        ids = add_spheres(centres, radii, bonder.bonding_material(), mass, vel, spin, pos, full)
+        if room is not None:
+            room.swap([m.id for m in members], ids, centres, radii)
+        clusters.append(ids)
     bonder.bond(clusters, distribution, cv, rng)
     return clusters
 

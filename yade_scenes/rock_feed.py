@@ -115,8 +115,8 @@ class Feed:
         for host, cluster in pairs:
             mass, _ = self.rocks.pop(host)
             # the host's mass is kept, so the spheres are denser than the rock by 1 / this
-            spheres = sum(4.0 / 3.0 * np.pi * O.bodies[j].shape.radius ** 3 for j in cluster)
-            self.solid_fractions.append(spheres * p["density_kg_m3"] / mass)
+            radii = [O.bodies[j].shape.radius for j in cluster]
+            self.solid_fractions.append(meta_particles.solid_fraction(radii, mass / p["density_kg_m3"]))
             self.rocks[cluster[0]] = (mass, cluster)
             self.meta_bonds[cluster[0]] = (cluster, len(meta_particles.intact_bonds(cluster)))
             renamed[host] = cluster[0]

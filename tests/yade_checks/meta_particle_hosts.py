@@ -8,6 +8,8 @@ Usage: python3 meta_particle_hosts.py CACHE_DIR -> one JSON line (run by tests/t
   broken: bonds broken meanwhile; near_pairs: sphere pairs of different meta-particles within the bonding range
   tile_overlap: deepest overlap of two spheres of the cell tiled twice a side, over their radii's sum
   cell_edges_m: the periodic cell's three edge lengths
+  overlaps_m: per round, the deepest overlaps of the hosts [with other spheres, with the floor], then the new spheres'
+  trimmed_spheres: protruding spheres trimmed to the room (they keep their full size's mass)
 """
 import json
 import os
@@ -24,7 +26,7 @@ from yade import utils  # noqa: E402
 from yade.wrapper import (  # noqa: E402
     Bo1_Sphere_Aabb, Bo1_Wall_Aabb, ForceResetter, Ig2_Sphere_Sphere_ScGeom, Ig2_Wall_Sphere_ScGeom,
     InsertionSortCollider, InteractionLoop, Ip2_JCFpmMat_JCFpmMat_JCFpmPhys,
-    Law2_ScGeom_JCFpmPhys_JointedCohesiveFrictionalPM, NewtonIntegrator,
+    Law2_ScGeom_JCFpmPhys_JointedCohesiveFrictionalPM, NewtonIntegrator, Sphere,
 )
 
 size = 0.01
@@ -61,9 +63,30 @@ for _ in range(3000):
 clusters = []
 
 
+overlaps = []  # per round: deepest overlaps (m) of the hosts, then of the new spheres: with other spheres, the floor
+
+
+def deepest_overlaps(groups):
+    """Deepest overlap (m) of a sphere of one group with a sphere outside it, and with the floor."""
+    spheres = [b for b in O.bodies if b is not None and isinstance(b.shape, Sphere)]
+    xyz = np.array([list(b.state.pos) for b in spheres])
+    rad = np.array([b.shape.radius for b in spheres])
+    index = {b.id: k for k, b in enumerate(spheres)}
+    others, floor_depth = 0.0, 0.0
+    for group in groups:
+        mine = [index[i] for i in group]
+        other = np.setdiff1d(np.arange(len(spheres)), mine)
+        depth = rad[mine, None] + rad[None, other] - np.linalg.norm(xyz[mine, None] - xyz[None, other], axis=2)
+        others = max(others, float(depth.max()))
+        floor_depth = max(floor_depth, float(np.max(rad[mine] - xyz[mine, 2])))
+    return others, floor_depth
+
+
 def replace(hosts, round_no):
     info = [(O.bodies[h].state.mass, list(O.bodies[h].state.pos)) for h in hosts]
+    before = deepest_overlaps([list(O.bodies[h].shape.members.keys()) if O.bodies[h].isClump else [h] for h in hosts])
     new = meta_particles.replace_hosts(hosts, cell, bonder, rng, "weibull", 0.3, protrusion=0.5)
+    overlaps.append((before, deepest_overlaps(new)))
     for ids, (mass, pos) in zip(new, info):
         m = np.array([O.bodies[i].state.mass for i in ids])
         x = np.array([list(O.bodies[i].state.pos) for i in ids])
@@ -97,13 +120,16 @@ broken0 = law.nbTensCracks + law.nbShearCracks
 for _ in range(4000):
     O.step()
 after = pair_lengths()
+trimmed = 0
 for c in clusters:
     bodies = [O.bodies[i] for i in c["ids"]]
     m = np.array([b.state.mass for b in bodies])
+    r = np.array([b.shape.radius for b in bodies])
+    trimmed += int(np.sum(m / r ** 3 > 1.001 * np.min(m / r ** 3)))  # a trimmed sphere keeps its full size's mass
     c.update(mass=float(m.sum()), spheres=len(bodies), bonds=sum(1 for a, b in bonds if owner[a] == owner[b] and
                                                                  a in set(c["ids"])))
     c.pop("ids")
-print(json.dumps({"clusters": clusters, "tile_overlap": tile_overlap, "cell_edges_m": cell[2].tolist(),
+print(json.dumps({"clusters": clusters, "tile_overlap": tile_overlap, "overlaps_m": overlaps, "trimmed_spheres": trimmed, "cell_edges_m": cell[2].tolist(),
                   "foreign_bonds": foreign, "wall_bonds": wall, "near_pairs": near,
                   "max_distance_change": float(np.max(np.abs(after - before) / before)),
                   "broken": int(law.nbTensCracks + law.nbShearCracks - broken0), "total_bonds": len(bonds)}))
