@@ -487,7 +487,6 @@ def simulate(ctx):
 
 def respond(ctx, p, k, rows, kin, product, residence, break_z, bonds_made, feed, max_spheres, replaced):
     """Steady-window responses and the series."""
-    share = k.share
     t = rows[:, 0]
     # the window is a whole number of eccentric cycles ending at the last sample: the mantle loads and
     # unloads the bed once per cycle, and a part cycle weighs one of the two
@@ -568,7 +567,7 @@ def respond(ctx, p, k, rows, kin, product, residence, break_z, bonds_made, feed,
                    kin.tolist())
     return {"responses": responses,
             "diagnostics": {"steps": O.iter, "dt_s": O.dt, "rocks_left": len(feed.rocks), "fed_mass_kg": feed.fed_mass,
-                            "sector_share": share, "axis_error_max_rad": float(kin[:, 1].max()) if len(kin) else None,
+                            "sector_share": k.share, "axis_error_max_rad": float(kin[:, 1].max()) if len(kin) else None,
                             "measured_tilt_rad": gamma_meas}}
 
 

@@ -7,9 +7,11 @@ here, with one recipe (documented in the README, "Meta-particles"):
    chosen size distribution (monosized, bimodal, or wide uniform), made once by
    isotropic compression of a frictionless cloud and cached on disk.
 2. ``fill``: the cell is tiled over a rock's bounding box (random offset) and
-   the spheres lying wholly inside the rock are kept.  The rock is a closed
-   STL surface (``stl_depth``) or the union of a host clump's spheres
-   (``union_depth``); the solid fraction reached is reported.
+   the spheres lying inside the rock are kept (up to ``protrusion`` of a
+   radius may stick out).  The rock is a closed STL surface (``stl_depth``)
+   or the union of a host clump's spheres (``union_depth``); the solid
+   fraction reached is reported.  A host replaced in a bed (``replace_hosts``)
+   has its protruding spheres trimmed to the free room (``Room``).
 3. ``Bonder``: the spheres of each new meta-particle get their own JCFpm
    material ``type`` for one bonding step with an enlarged interaction range.
    JCFpm bonds only pairs of equal type, so bonds join spheres of one
