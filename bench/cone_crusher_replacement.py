@@ -11,7 +11,9 @@ time, the steps, the most spheres in the scene and the product size (P50, P80, p
 then the speed-up (stepping time at_time / position; over the whole run, and after the mantle starts,
 where the modes differ: before it the first fill settles, and position-triggered replacement already
 bonds the rocks below the damage level) and the product's difference, against the stated tolerance
-(P50 and P80 within 15 %: at this fidelity a fragment is a handful of spheres).  A deeper hopper
+(P50 and P80 within 15 %: at this fidelity a fragment is a handful of spheres).  The gain grows with the
+cost of a meta-particle over its host clump: ``surface_protrusion=1`` makes meta-particles of their hosts'
+size (2.5x the spheres of the levels' default 0, trimmed to the room round each host).  A deeper hopper
 (``hopper_height_m=0.45``) keeps more rocks waiting as clumps; its first fill falls further, so give
 it a later ``mantle_start_s`` (at_time replaces then: a rock made breakable in flight breaks on landing).
 """
