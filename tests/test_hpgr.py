@@ -1,6 +1,7 @@
 """The HPGR scene: the floating roll's law, stop bars, pressure maps, the plug-flow relation on a
 published worked example, and short real YADE runs."""
 import math
+import os
 import sys
 
 import numpy as np
@@ -199,7 +200,7 @@ def test_the_conical_damage_contact_crushes_where_hertz_stays_elastic():
     out = {}
     for model in ("hertz_mindlin", "conical_damage"):
         run = subprocess.run(["/usr/bin/python3", str(script), model, "3.0e8"], capture_output=True, text=True,
-                             timeout=300)
+                             timeout=300, env={**os.environ, "OMP_NUM_THREADS": "1"})  # OpenMP on busy cores: >300 s
         assert run.returncode == 0, run.stderr[-2000:]
         out[model] = json.loads(run.stdout.strip().splitlines()[-1])
     assert abs(out["hertz_mindlin"]["residual_overlap_m"]) < 2e-6
