@@ -395,32 +395,35 @@ class Room:
         self.radii = np.concatenate([self.radii[keep], radii])
 
 
-def replace_hosts(host_ids, cell, bonder, rng, distribution="equal", cv=0.0, protrusion=0.0):
+def replace_hosts(host_ids, cell, bonder, rng, distribution="equal", cv=0.0, protrusion=0.0, room=None):
     """Replace host bodies (spheres or clumps) by bonded meta-particles in their place; new id lists.
 
     Each host's volume (the union of its spheres, so its position and
     orientation come with it) is filled from ``cell``; the host's mass,
     velocity and spin go to the new spheres; the host is erased.  With
     ``protrusion`` the spheres reaching out of the host are trimmed to the
-    free room (``Room``) and those trimmed below ``MIN_TRIM`` of their radius
-    are left out.  All new meta-particles are bonded in one step.
+    free room (``room``, scanned here unless the caller keeps one over several
+    calls) and those trimmed below ``MIN_TRIM`` of their radius are left out.
+    All new meta-particles are bonded in one step.
     """
     import scene_kit
 
     O = scene_kit.O
-    room = Room() if protrusion > 0 else None
+    if protrusion > 0 and room is None:
+        room = Room()
     clusters = []
     for hid in host_ids:
         host = O.bodies[hid]
         members = [O.bodies[m] for m in host.shape.members.keys()] if host.isClump else [host]
+        member_ids = [m.id for m in members]
         mc = np.array([[m.state.pos[k] for k in range(3)] for m in members])
         mr = np.array([m.shape.radius for m in members])
         depth = union_depth(mc, mr)
         centres, full = fill(depth, (mc - mr[:, None]).min(axis=0), (mc + mr[:, None]).max(axis=0),
                              cell, rng, protrusion)
         radii = full
-        if room is not None and len(full):
-            radii = room.trim(centres, full, depth(centres), [m.id for m in members])
+        if protrusion > 0 and len(full):
+            radii = room.trim(centres, full, depth(centres), member_ids)
             kept = radii >= MIN_TRIM * full
             centres, radii, full = centres[kept], radii[kept], full[kept]
         if len(radii) == 0:
@@ -430,8 +433,8 @@ def replace_hosts(host_ids, cell, bonder, rng, distribution="equal", cv=0.0, pro
         mass, vel, spin = st.mass, tuple(st.vel), tuple(st.angVel)
         O.bodies.erase(hid, host.isClump)  # a clump goes with its members
         ids = add_spheres(centres, radii, bonder.bonding_material(), mass, vel, spin, pos, full)
-        if room is not None:
-            room.swap([m.id for m in members], ids, centres, radii)
+        if protrusion > 0:
+            room.swap(member_ids, ids, centres, radii)
         clusters.append(ids)
     bonder.bond(clusters, distribution, cv, rng)
     return clusters

@@ -102,7 +102,10 @@ class Feed:
             return {}
         cell, bonder = self.meta
         p = self.p
-        args = (cell, bonder, self.rng, p["bond_strength_distribution"], p["bond_strength_cv"], p["surface_protrusion"])
+        # one scan of the scene for all the hosts (one_by_one replaces each in its own call)
+        room = meta_particles.Room() if p["surface_protrusion"] > 0 else None
+        args = (cell, bonder, self.rng, p["bond_strength_distribution"], p["bond_strength_cv"], p["surface_protrusion"],
+                room)
         pairs = []
         for batch in ([[h] for h in hosts] if self.one_by_one else [hosts]):
             try:
