@@ -1,7 +1,8 @@
 """Cone crusher: the speed-up of position-triggered replacement over replacement at one time, on the same feed.
 
 Run from the project root:  .venv/bin/python bench/cone_crusher_replacement.py [LEVEL] [NAME=VALUE ...]
-(default level: test; NAME=VALUE sets a scene parameter for both runs, e.g. max_time_s=0.4; seed=N the seed)
+(default level: test; NAME=VALUE sets a scene parameter for both runs, e.g. max_time_s=0.4; seeds=4,5,6 the
+seeds, default 3: one pair of runs per seed, all on the two cores, the longest first)
 
 Two real YADE runs of the `cone_crusher` scene side by side (one per core), same seed, so the same
 first fill and feed: `replacement=at_time` (every host clump becomes a bonded meta-particle when the
@@ -11,7 +12,10 @@ time, the steps, the most spheres in the scene and the product size (P50, P80, p
 then the speed-up (stepping time at_time / position; over the whole run, and after the mantle starts,
 where the modes differ: before it the first fill settles, and position-triggered replacement already
 bonds the rocks below the damage level) and the product's difference, against the stated tolerance
-(P50 and P80 within 15 %: at this fidelity a fragment is a handful of spheres).  The gain grows with the
+(P50 and P80 within 15 %: at this fidelity a fragment is a handful of spheres).  With several seeds it
+also pools each mode's discharged pieces of the steady windows into one product (a seed's ~70 pieces
+scatter by more than 15 %) and bootstraps the pieces for a 90 % interval of the pooled difference, and
+prints how far one mode's seeds scatter among themselves.  The gain grows with the
 cost of a meta-particle over its host clump: ``surface_protrusion=1`` makes meta-particles of their hosts'
 size (2.5x the spheres of the levels' default 0, trimmed to the room round each host).  A deeper hopper
 (``hopper_height_m=0.45``) keeps more rocks waiting as clumps; its first fill falls further, so give
@@ -22,44 +26,99 @@ import resource
 import sys
 from pathlib import Path
 
+import numpy as np
+import pandas as pd
+
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "yade_scenes"))
+from crusher_chamber import mass_percentile  # noqa: E402
 from side_by_side import run_side_by_side, split_args  # noqa: E402
 
 TOLERANCE = 0.15
+MODES = ("at_time", "position")
+QUANTILES = {"P50": 0.5, "P80": 0.8}
 SCENE = Path(__file__).resolve().parent.parent / "yade_scenes" / "cone_crusher.json"
 
 
-def main(level: str, sets: dict, seed: int = 3) -> None:
+def steady_pieces(out: dict) -> pd.DataFrame:
+    """The pieces a run discharged in its steady window (the window its own P50 and P80 are read from)."""
+    series = pd.read_csv(Path(out["run_dir"]) / "series.csv")
+    pieces = series[series.series == "product_pieces"]
+    return pieces[pieces.time_s >= out["responses"]["capacity_window_start_s"] - 1e-12]
+
+
+def pooled_difference(a: pd.DataFrame, b: pd.DataFrame, q: float, rng: np.random.Generator,
+                      draws: int = 2000) -> tuple[float, float, float]:
+    """Pooled product size b over a minus one at mass fraction q, and its bootstrap 90 % interval (pieces drawn
+    with replacement within each pool)."""
+    def ratio(x, y):
+        return mass_percentile(y.size_m, y.mass_kg, q) / mass_percentile(x.size_m, x.mass_kg, q) - 1
+
+    boot = [ratio(a.iloc[rng.integers(0, len(a), len(a))], b.iloc[rng.integers(0, len(b), len(b))])
+            for _ in range(draws)]
+    return ratio(a, b), float(np.percentile(boot, 5)), float(np.percentile(boot, 95))
+
+
+def main(level: str, sets: dict, seeds: list[int]) -> None:
     start = sets.get("mantle_start_s", json.loads(SCENE.read_text())["parameters"]["mantle_start_s"]["default"])
-    at_time = {"replace_time_s": float(start), **sets, "replacement": "at_time"}
-    results = run_side_by_side("cone_crusher", {"at_time": (level, at_time),
-                                                "position": (level, {**sets, "replacement": "position"})}, seed=seed)
+    params = {"at_time": {"replace_time_s": float(start), **sets, "replacement": "at_time"},
+              "position": {**sets, "replacement": "position"}}
+    variants = {(mode, s): (level, params[mode], s) for mode in MODES for s in seeds}  # at_time (longest) first
+    results = run_side_by_side("cone_crusher", variants)
     cpu = resource.getrusage(resource.RUSAGE_CHILDREN)
-    print("level %s; CPU time of both YADE runs together: %.1f s user + %.1f s system"
-          % (level, cpu.ru_utime, cpu.ru_stime))
-    print("%-9s %8s %10s %11s %9s %8s %10s %10s %9s %9s" % ("mode", "status", "stepping_s", "after_start", "steps",
-                                                              "spheres", "replaced", "P50_mm", "P80_mm", "pass_CSS"))
-    for mode, out in results.items():
+    print("level %s, seeds %s; CPU time of the YADE runs together: %.1f s user + %.1f s system"
+          % (level, seeds, cpu.ru_utime, cpu.ru_stime))
+    print("%-9s %4s %8s %10s %11s %9s %8s %10s %7s %8s %8s %9s" % (
+        "mode", "seed", "status", "stepping_s", "after_start", "steps", "spheres", "replaced", "pieces", "P50_mm",
+        "P80_mm", "pass_CSS"))
+    failed = [key for key, out in results.items() if out["status"] != "ok"]
+    for (mode, s), out in results.items():
         if out["status"] != "ok":
-            print("%-9s failed: %s" % (mode, out.get("reason")))
-            return
+            print("%-9s %4d failed: %s" % (mode, s, out.get("reason")))
+            continue
         d, r = out["diagnostics"], out["responses"]
-        print("%-9s %8s %10.1f %11.1f %9d %8d %10d %10.2f %9.2f %9.3f" % (
-            mode, out["status"], d["timings_s"]["stepping_s"], d["stepping_after_mantle_start_s"], d["steps"],
-            r["max_spheres"], r["replaced_rocks"],
+        print("%-9s %4d %8s %10.1f %11.1f %9d %8d %10d %7d %8.2f %8.2f %9.3f" % (
+            mode, s, out["status"], d["timings_s"]["stepping_s"], d["stepping_after_mantle_start_s"], d["steps"],
+            r["max_spheres"], r["replaced_rocks"], len(steady_pieces(out)),
             r["product_p50_m"] * 1e3, r["product_p80_m"] * 1e3, r["product_passing_css"]))
-    a, b = results["at_time"], results["position"]
-    speedup = a["diagnostics"]["timings_s"]["stepping_s"] / b["diagnostics"]["timings_s"]["stepping_s"]
-    moving = a["diagnostics"]["stepping_after_mantle_start_s"] / b["diagnostics"]["stepping_after_mantle_start_s"]
-    diffs = {q: b["responses"][q] / a["responses"][q] - 1 for q in ("product_p50_m", "product_p80_m")}
-    same = all(abs(v) <= TOLERANCE for v in diffs.values())
-    print("speed-up of position-triggered replacement (stepping time at_time / position): %.2fx (goal 3x); "
-          "after the mantle starts (at_time replaces then): %.2fx" % (speedup, moving))
-    print("product, position vs at_time: P50 %+.1f %%, P80 %+.1f %% -> %s the %.0f %% tolerance"
-          % (diffs["product_p50_m"] * 100, diffs["product_p80_m"] * 100, "within" if same else "outside",
-             TOLERANCE * 100))
+    if failed:
+        return
+    for s in seeds:
+        a, b = results[("at_time", s)], results[("position", s)]
+        diffs = {name: b["responses"]["product_%s_m" % name.lower()] / a["responses"]["product_%s_m" % name.lower()] - 1
+                 for name in QUANTILES}
+        print("seed %d: speed-up %.2fx (after the mantle starts %.2fx); product, position vs at_time: P50 %+.1f %%, "
+              "P80 %+.1f %%" % (s, a["diagnostics"]["timings_s"]["stepping_s"] / b["diagnostics"]["timings_s"]["stepping_s"],
+                              a["diagnostics"]["stepping_after_mantle_start_s"]
+                              / b["diagnostics"]["stepping_after_mantle_start_s"],
+                              diffs["P50"] * 100, diffs["P80"] * 100))
+
+    def total(mode, key):
+        return sum(results[(mode, s)]["diagnostics"][key] if key != "stepping_s"
+                   else results[(mode, s)]["diagnostics"]["timings_s"][key] for s in seeds)
+    print("speed-up of position-triggered replacement (stepping time at_time / position, all seeds): %.2fx (goal 3x); "
+          "after the mantle starts (at_time replaces then): %.2fx"
+          % (total("at_time", "stepping_s") / total("position", "stepping_s"),
+             total("at_time", "stepping_after_mantle_start_s") / total("position", "stepping_after_mantle_start_s")))
+    pools = {mode: pd.concat([steady_pieces(results[(mode, s)]) for s in seeds]) for mode in MODES}
+    rng = np.random.default_rng(0)
+    verdicts = []
+    for name, q in QUANTILES.items():
+        sizes = {mode: [results[(mode, s)]["responses"]["product_%s_m" % name.lower()] for s in seeds] for mode in MODES}
+        diff, lo, hi = pooled_difference(pools["at_time"], pools["position"], q, rng)
+        verdicts.append(abs(diff) <= TOLERANCE)
+        print("%s pooled over %d/%d pieces: at_time %.2f mm, position %.2f mm: %+.1f %% (90 %% bootstrap interval "
+              "%+.1f to %+.1f %%); one seed's scatter (largest over smallest - 1): at_time %.0f %%, position %.0f %%"
+              % (name, len(pools["at_time"]), len(pools["position"]),
+                 mass_percentile(pools["at_time"].size_m, pools["at_time"].mass_kg, q) * 1e3,
+                 mass_percentile(pools["position"].size_m, pools["position"].mass_kg, q) * 1e3,
+                 diff * 100, lo * 100, hi * 100,
+                 (max(sizes["at_time"]) / min(sizes["at_time"]) - 1) * 100,
+                 (max(sizes["position"]) / min(sizes["position"]) - 1) * 100))
+    print("pooled product -> %s the %.0f %% tolerance" % ("within" if all(verdicts) else "outside", TOLERANCE * 100))
 
 
 if __name__ == "__main__":
     words, sets, _ = split_args(sys.argv[1:])
-    main(words[0] if words else "test", sets, int(sets.pop("seed", 3)))  # seed=N: the feed's seed (default 3)
+    seeds = str(sets.pop("seeds", sets.pop("seed", 3)))
+    main(words[0] if words else "test", sets, [int(float(s)) for s in seeds.split(",")])

@@ -13,15 +13,16 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from dem_cal.trying import parse_sets, try_scene  # noqa: E402
 
 
-def run_side_by_side(scene: str, variants: dict[str, tuple[str, dict]], seed: int = 1,
+def run_side_by_side(scene: str, variants: dict[str, tuple], seed: int = 1,
                      timeout_s: float = 7200.0) -> dict[str, dict]:
-    """{name: (level, params)} -> {name: the run's outcome}, two runs at once."""
+    """{name: (level, params) or (level, params, seed)} -> {name: the run's outcome}, two runs at once, in the
+    order given (put the longest first, so the two cores finish together)."""
     work = Path(tempfile.mkdtemp(prefix=f"dem-cal-bench-{scene}-"))
 
     def one(name: str) -> dict:
-        level, params = variants[name]
+        level, params, *own_seed = variants[name]
         t0 = time.perf_counter()
-        out = try_scene(scene, params, level, seed, work / name, timeout_s)
+        out = try_scene(scene, params, level, own_seed[0] if own_seed else seed, work / name, timeout_s)
         out["bench_wall_s"] = time.perf_counter() - t0
         return out
 

@@ -103,6 +103,12 @@ def test_a_short_run_feeds_crushes_and_discharges_fragments(short_run):
     machine = series[series.series == "machine"]
     assert machine.discharged_mass_kg.is_monotonic_increasing
     assert machine.fed_mass_kg.iloc[-1] > machine.fed_mass_kg.iloc[0]  # the feed kept coming
+    # every discharged piece is listed: those of the steady window give the run's own P50 and P80
+    pieces = series[series.series == "product_pieces"]
+    assert len(pieces) == r["discharged_pieces"]
+    steady = pieces[pieces.time_s >= r["capacity_window_start_s"] - 1e-12]
+    for q, key in ((0.5, "product_p50_m"), (0.8, "product_p80_m")):
+        assert cc.mass_percentile(steady.size_m, steady.mass_kg, q) == pytest.approx(r[key], rel=1e-9)
 
 
 @requires_yade

@@ -122,3 +122,11 @@ def test_wear_opens_the_css_and_the_compensated_liner_restores_it(chamber):
            for name in ("new", "worn", "worn_compensated")}
     assert css["worn"] > css["new"] + 0.001
     assert css["worn_compensated"] == pytest.approx(css["new"], abs=5e-5)
+
+
+def test_the_product_size_a_mass_fraction_passes_weighs_pieces_by_mass():
+    # pieces of 1, 2 and 3 mm weighing 1, 1 and 2 g: half the mass passes 2 mm, 80 % passes 2.6 mm
+    sizes, masses = [0.003, 0.001, 0.002], [2.0, 1.0, 1.0]
+    assert cc.mass_percentile(sizes, masses, 0.5) == pytest.approx(0.002)
+    assert cc.mass_percentile(sizes, masses, 0.8) == pytest.approx(0.0026)
+    assert math.isnan(cc.mass_percentile([], [], 0.5))

@@ -509,13 +509,6 @@ def respond(ctx, p, k, rows, kin, product, residence, break_z, bonds_made, feed,
     sizes = np.array([x[2] for x in in_window])
     masses = np.array([x[1] for x in in_window])
 
-    def percentile(q):
-        if not len(sizes):
-            return float("nan")
-        order = np.argsort(sizes)
-        cum = np.cumsum(masses[order]) / masses.sum()
-        return float(np.interp(q, cum, sizes[order]))
-
     zb = np.array([z for tb, z in break_z if tb >= start] or [z for _, z in break_z])
     if len(zb):
         hist, edges = np.histogram(zb, bins=np.linspace(k.concave[0, 1], k.concave[-1, 1], 16))
@@ -532,7 +525,7 @@ def respond(ctx, p, k, rows, kin, product, residence, break_z, bonds_made, feed,
         "capacity_kg_s": capacity, "capacity_t_h": capacity * 3.6,
         "capacity_window_start_s": float(ts[0]), "capacity_window_end_s": float(ts[-1]),
         "steady_cycles": float(cycles),
-        "product_p50_m": percentile(0.5), "product_p80_m": percentile(0.8),
+        "product_p50_m": cc.mass_percentile(sizes, masses, 0.5), "product_p80_m": cc.mass_percentile(sizes, masses, 0.8),
         "product_passing_css": float(masses[sizes <= p["css_m"]].sum() / masses.sum()) if len(masses) else float("nan"),
         "product_bonded_fraction": float(masses[np.array([x[3] for x in in_window], bool)].sum() / masses.sum())
         if len(masses) else float("nan"),
@@ -561,6 +554,9 @@ def respond(ctx, p, k, rows, kin, product, residence, break_z, bonds_made, feed,
     sieves = np.geomspace(max(p["fraction_radius_m"], 1e-4), 2 * p["size_m"] * (1 + p["size_spread"]), 12)
     passing = [float(masses[sizes <= s].sum() / masses.sum()) if len(masses) else float("nan") for s in sieves]
     ctx.add_series("product_psd", ["sieve_m", "passing"], list(zip(sieves.tolist(), passing)))
+    # every discharged piece, so runs (seeds) can be pooled into one product
+    ctx.add_series("product_pieces", ["time_s", "mass_kg", "size_m", "bonded"],
+                   [[tb, mass, size, float(bonded)] for tb, mass, size, bonded in product])
     ctx.add_series("breakage_level", ["z_m", "broken_bonds"], list(zip((0.5 * (edges[1:] + edges[:-1])).tolist(),
                                                                      hist.tolist())))
     ctx.add_series("kinematics", ["time_s", "axis_error_rad", "tilt_rad", "lean_azimuth_rad", "spin_angle_rad"],

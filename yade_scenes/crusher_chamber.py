@@ -221,3 +221,13 @@ def dominant_frequency(t, y, f_lo=0.5, f_hi=200.0):
 def slope(t, y):
     """Least-squares slope of y against t (nan with fewer than two distinct times)."""
     return float(np.polyfit(t, y, 1)[0]) if len(t) >= 2 and np.ptp(t) > 0 else float("nan")
+
+
+def mass_percentile(sizes, masses, q):
+    """Size (m) that the fraction q of the mass passes: pieces sorted by size, the cumulative mass interpolated
+    (nan without pieces)."""
+    sizes, masses = np.asarray(sizes, float), np.asarray(masses, float)
+    if not len(sizes):
+        return float("nan")
+    order = np.argsort(sizes)
+    return float(np.interp(q, np.cumsum(masses[order]) / masses.sum(), sizes[order]))

@@ -3,30 +3,42 @@ become bonded meta-particles (when they are made, or later, when a scene decides
 
 A rock is keyed by its clump's id, or for a meta-particle by its first sphere's id; its position
 is the clump centre or the mean of its remaining spheres, so its pieces are found together.
+The placement needs only numpy; the feed imports YADE when it is made.
 """
 import numpy as np
 
 import clump_templates
 import meta_particles
-from scene_kit import O
 
 
-def random_positions(inside, lo, hi, radii, rng, tries=40):
+def random_positions(inside, lo, hi, radii, rng, tries=40, obstacles=None):
     """Random sequential placement: centres for as many of ``radii`` as fit, not overlapping each other.
 
-    ``inside(centre, radius)`` says whether a ball fits the region (the box
-    ``lo``-``hi`` bounds the draws); returns (centres, the indices placed).
+    ``inside(centre, radius)`` says whether a ball fits the region (the box ``lo``-``hi`` bounds the
+    draws); ``obstacles`` = (centres, radii) are balls already there that a new one must not overlap.
+    Returns (centres, the indices placed).  A ball's tries are drawn and checked against the others
+    together (in a full hopper most tries fail, and one at a time they were a quarter of a crusher run),
+    then the generator is left as if drawn one by one up to the try taken: a seed places what it did.
     """
     lo, hi = np.asarray(lo, float), np.asarray(hi, float)
-    placed, keep = [], []
+    others_c, others_r = (np.asarray(o, float) for o in obstacles) if obstacles is not None else (np.empty((0, 3)),
+                                                                                                np.empty(0))
+    centres, balls, keep = np.empty((len(radii), 3)), np.empty(len(radii)), []
     for k, r in enumerate(radii):
-        for _ in range(tries):
-            c = rng.uniform(lo + r, hi - r)
-            if inside(c, r) and all(np.linalg.norm(c - q) >= r + rq for q, rq in placed):
-                placed.append((c, r))
-                keep.append(k)
-                break
-    return np.array([c for c, _ in placed]).reshape(-1, 3), keep
+        state = rng.bit_generator.state
+        tried = rng.uniform(lo + r, hi - r, size=(tries, 3))
+        free = np.ones(tries, bool)
+        for c, rc in ((others_c, others_r), (centres[:len(keep)], balls[:len(keep)])):
+            if len(rc):
+                free &= np.all(np.linalg.norm(tried[:, None, :] - c[None], axis=2) >= r + rc, axis=1)
+        taken = next((j for j in np.flatnonzero(free) if inside(tried[j], r)), None)
+        if taken is None:
+            continue
+        rng.bit_generator.state = state
+        rng.uniform(lo + r, hi - r, size=(taken + 1, 3))
+        centres[len(keep)], balls[len(keep)] = tried[taken], r
+        keep.append(k)
+    return centres[:len(keep)], keep
 
 
 class Feed:
@@ -40,6 +52,9 @@ class Feed:
     """
 
     def __init__(self, p, template, mat, rng, meta=None, one_by_one=False):
+        import scene_kit
+
+        self.O = scene_kit.O  # Omega: its bodies are those of the current scene
         self.p, self.template, self.mat, self.rng, self.meta = p, template, mat, rng, meta
         self.one_by_one = one_by_one
         rel = np.asarray(template["positions"])
@@ -66,25 +81,20 @@ class Feed:
             smallest = p["density_kg_m3"] * np.pi / 6 * (p["size_m"] * (1 - p["size_spread"])) ** 3
             n = min(n, int(max_mass / smallest) + 1)
         sizes = p["size_m"] * self.rng.uniform(1 - p["size_spread"], 1 + p["size_spread"], n)
-        room = self.clear_of_rocks(inside, lo[2], hi[2]) if clear_of_rocks and self.rocks else inside
-        centres, keep = random_positions(room, lo, hi, 0.51 * self.extent * sizes, self.rng, tries)
+        rocks = self.spheres(lo[2] - self.spacing, hi[2] + self.spacing) if clear_of_rocks and self.rocks else None
+        centres, keep = random_positions(inside, lo, hi, 0.51 * self.extent * sizes, self.rng, tries, rocks)
         if not len(keep):
             return []
         return self.add(centres, sizes[keep], velocity, breakable_fraction, max_mass)
-
-    def clear_of_rocks(self, inside, z_lo, z_hi):
-        """``inside`` that also keeps a new rock's ball off the spheres of the rocks between the heights."""
-        centres, radii = self.spheres(z_lo - self.spacing, z_hi + self.spacing)
-        return lambda c, r: not np.any(np.linalg.norm(centres - c, axis=1) < r + radii) and inside(c, r)
 
     def add(self, centres, sizes, velocity, breakable_fraction=0.0, max_mass=float("inf")):
         """Add rocks (clumps); that share of them at random become meta-particles at once. Their keys."""
         ids, members = clump_templates.add_clumps(self.template, sizes, centres, self.rng, self.mat, velocity)
         keys, hosts, mass = [], [], 0.0
         for i, ms in zip(ids, members):
-            m = O.bodies[i].state.mass
+            m = self.O.bodies[i].state.mass
             if mass + m > max_mass and keys:
-                O.bodies.erase(i, True)
+                self.O.bodies.erase(i, True)
                 continue
             mass += m
             self.rocks[i] = (m, ms)
@@ -118,7 +128,7 @@ class Feed:
         for host, cluster in pairs:
             mass, _ = self.rocks.pop(host)
             # the host's mass is kept, so the spheres are denser than the rock by 1 / this
-            radii = [O.bodies[j].shape.radius for j in cluster]
+            radii = [self.O.bodies[j].shape.radius for j in cluster]
             self.solid_fractions.append(meta_particles.solid_fraction(radii, mass / p["density_kg_m3"]))
             self.rocks[cluster[0]] = (mass, cluster)
             self.meta_bonds[cluster[0]] = (cluster, len(meta_particles.intact_bonds(cluster)))
@@ -131,7 +141,7 @@ class Feed:
         pos = np.empty((len(ids), 3))
         speed = np.empty(len(ids))
         for k, i in enumerate(ids):
-            bodies = [O.bodies[j] for j in self.rocks[i][1]] if i in self.meta_bonds else [O.bodies[i]]
+            bodies = [self.O.bodies[j] for j in self.rocks[i][1]] if i in self.meta_bonds else [self.O.bodies[i]]
             pos[k] = np.mean([[b.state.pos[a] for a in range(3)] for b in bodies], axis=0)
             speed[k] = max(b.state.vel.norm() for b in bodies)
         return ids, pos, speed
@@ -140,9 +150,9 @@ class Feed:
         _, ms = self.rocks.pop(i)
         if i in self.meta_bonds:
             for j in ms:
-                O.bodies.erase(j)
+                self.O.bodies.erase(j)
         else:
-            O.bodies.erase(i, len(ms) > 1 or i not in ms)
+            self.O.bodies.erase(i, len(ms) > 1 or i not in ms)
 
     def spheres(self, z_lo=-np.inf, z_hi=np.inf):
         """(n x 3 centres, radii) of the spheres of the rocks that reach between the heights (all by default).
@@ -154,10 +164,10 @@ class Feed:
         c, r = [], []
         reach = self.extent * self.d_max
         for key, (_, ms) in self.rocks.items():
-            if key not in self.meta_bonds and not z_lo - reach < O.bodies[key].state.pos[2] < z_hi + reach:
+            if key not in self.meta_bonds and not z_lo - reach < self.O.bodies[key].state.pos[2] < z_hi + reach:
                 continue
             for j in ms:
-                b = O.bodies[j]
+                b = self.O.bodies[j]
                 if z_lo < b.state.pos[2] + b.shape.radius and b.state.pos[2] - b.shape.radius < z_hi:
                     c.append((b.state.pos[0], b.state.pos[1], b.state.pos[2]))
                     r.append(b.shape.radius)
