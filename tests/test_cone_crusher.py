@@ -132,8 +132,11 @@ def test_a_free_mantle_spins_by_the_rocks_torque_and_yade_turns_it_so(short_run)
     moving = t > params["mantle_start_s"] + 0.002
     dt = np.diff(t, prepend=0.0)
     assert spin[-1] == pytest.approx(np.sum(((torque - drag * spin) * dt)[moving]) / inertia, rel=0.05, abs=0.02)
-    # the orientation YADE integrated turned about the mantle's axis by the integral of that spin
-    turned = np.concatenate([[0.0], np.cumsum(0.5 * (spin[1:] + spin[:-1]) * np.diff(t))])
-    measured = np.unwrap(kin.spin_angle_rad.to_numpy())
-    assert abs(measured[-1]) > 0.01  # the rocks did turn it
-    assert measured[-1] == pytest.approx(np.interp(kin.time_s.iloc[-1], t, turned), rel=0.02)
+    # YADE turns the mantle's facets with that spin (their angular velocity about the axis less the gyration's) ...
+    at = np.interp(kin.time_s, t, spin)
+    assert np.abs(kin.facet_spin_rad_s - at).max() < 0.01 * np.abs(spin).max() + 1e-6
+    assert abs(kin.spin_angle_rad.iloc[-1]) > 0.01  # the rocks did turn it
+    # ... but the facets stay over the sector: read back from their orientation, they have turned from where
+    # the gyration alone has them by no more than one control interval's spin
+    interval = 10 * out["diagnostics"]["dt_s"]
+    assert np.abs(kin.facet_drift_rad).max() <= np.abs(spin).max() * interval * 1.01 + 1e-9

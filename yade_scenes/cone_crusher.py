@@ -55,6 +55,9 @@ SPIN = ("set", "free")
 FEED_LAYER = 1.5  # rock spacings: the thickness of the hopper's top layer new rocks are placed in
 OWED_ROCKS = 4  # the feeder holds back at most this many rocks' mass while the feed layer has no room
 EVERY = 10  # steps between the mantle control's calls
+# Liner facets share a mask bit the collider avoids between bodies of equal masks: facets never meet
+# each other (2,658 facet-facet pairs were listed and looked at every step), rocks (mask 1) meet them.
+LINER_MASK, LINERS_APART = 0b11, 0b10
 
 
 def profile(value):
@@ -109,7 +112,7 @@ def revolution_facets(points_rz, theta, material, tilt_to=None, k=None, fixed=Tr
     tris = cc.revolution_triangles(points_rz, theta)
     if tilt_to is not None:
         tris = cc.tilt(tris.reshape(-1, 3), k.pivot[2], k.gamma, tilt_to).reshape(tris.shape)
-    return [utils.facet([tuple(v) for v in tri], material=material, fixed=fixed) for tri in tris]
+    return [utils.facet([tuple(v) for v in tri], material=material, fixed=fixed, mask=LINER_MASK) for tri in tris]
 
 
 def build_chamber(k, p, liner, side):
@@ -136,7 +139,7 @@ def build_chamber(k, p, liner, side):
         e = np.array([math.cos(az), math.sin(az), 0.0])
         quad = [e * 0.0 + (0, 0, z_lo), e * r_hi + (0, 0, z_lo), e * r_hi + (0, 0, z_hi), e * 0.0 + (0, 0, z_hi)]
         for tri in ((0, 1, 2), (0, 2, 3)):
-            O.bodies.append(utils.facet([tuple(quad[i]) for i in tri], material=side, fixed=True))
+            O.bodies.append(utils.facet([tuple(quad[i]) for i in tri], material=side, fixed=True, mask=LINER_MASK))
     return mantle_id, list(members)
 
 
@@ -145,6 +148,11 @@ class MantleControl:
 
     The angular velocity is set for the interval's midpoint, so holding it for the interval errs by
     O(h^3) per interval; a Python call every step cost a fifth of the stepping time (yade.timing).
+    The facets cover the sector and a margin, not the whole round, so a spin must not carry them off
+    (a free mantle spun to 13 rad/s turned its facets out of the sector, and the rocks fell through
+    where they had been): the mantle's surface is one of revolution, the same however far it has
+    spun, so each call puts the facets back where the nutation alone has them, and the spin lives in
+    their velocity (what the contacts see) and in ``turned``, the angle it has turned the mantle by.
     """
 
     def __init__(self, k, p, mantle_id, members):
@@ -153,8 +161,17 @@ class MantleControl:
         self.spin = 2 * math.pi * p["mantle_spin_Hz"] if self.spin_mode == "set" else 0.0
         self.inertia, self.drag = p["mantle_inertia_kg_m2"], p["bearing_drag_N_m_s"]
         self.q0 = O.bodies[mantle_id].state.ori
+        self.p0 = np.array(O.bodies[mantle_id].state.pos)
         self.a0 = k.axis(0.0)  # the facets were built leaning to a close side at azimuth 0
+        self.turned = 0.0
         self.reset_sums()
+
+    def nutation(self, psi):
+        """The mantle's turn from its start with its close side at azimuth ``psi`` and no spin:
+        R_z(psi) R_a0(-psi) (its angular velocity is then omega (e_z - a))."""
+        from yade.minieigenHP import Quaternion, Vector3
+
+        return Quaternion(Vector3(0.0, 0.0, 1.0), psi) * Quaternion(Vector3(*self.a0), -psi)
 
     def reset_sums(self):
         self.n, self.sums = 0, np.zeros(5)  # power, Fx, Fy, Fz, spin torque
@@ -177,6 +194,11 @@ class MantleControl:
         self.n += 1
         if self.spin_mode == "free" and moving:  # the rocks' torque about the axis against inertia and drag
             self.spin += (t_axis / k.share - self.drag * self.spin) / self.inertia * h
+        if moving:  # back to where the nutation alone has the facets (the same surface of revolution)
+            turn = self.nutation(k.close_azimuth(O.time))
+            st.ori = turn * self.q0
+            st.pos = Vector3(*k.pivot) + turn * Vector3(*(self.p0 - k.pivot))
+            self.turned += self.spin * h
         a = k.axis(k.close_azimuth(O.time + 0.5 * h))
         omega = (k.omega * (np.array([0.0, 0.0, 1.0]) - a) + self.spin * a) if moving else np.zeros(3)
         st.angVel = Vector3(*omega)
@@ -190,12 +212,12 @@ class MantleControl:
         v = q * Vector3(*self.a0)
         return np.array([v[0], v[1], v[2]])
 
-    def spin_angle(self, psi):
-        """The mantle's turn about its own axis (rad, mod 2 pi) from its actual orientation.
+    def drift(self, psi):
+        """How far (rad) the facets have turned about the mantle's axis from where the nutation alone has them,
+        from their actual orientation: at most one control interval's spin.
 
-        Gyration without spin from the start is R = R_z(psi) R_a0(-psi) (its angular velocity is
-        omega (e_z - a)); with a spin sigma it is R_z(psi) R_a0(sigma - psi), so R_z(-psi) R turns a
-        vector normal to a0 by sigma - psi about a0.
+        Without spin the turn is R = R_z(psi) R_a0(-psi); with a spin sigma it is R_z(psi) R_a0(sigma - psi),
+        so R_z(-psi) R turns a vector normal to a0 by sigma - psi about a0.
         """
         from yade.minieigenHP import Vector3
 
@@ -206,6 +228,14 @@ class MantleControl:
         v = np.array([c * v[0] - s * v[1], s * v[0] + c * v[1], v[2]])
         turn = math.atan2(float(np.cross(u0, v) @ self.a0), float(u0 @ v))
         return math.remainder(turn + psi, 2 * math.pi)
+
+    def facet_spin(self):
+        """The spin (rad/s) a mantle facet turns with in YADE: its angular velocity (which, with its velocity,
+        the contacts see) about the axis, less the gyration's."""
+        a = self.axis_now()
+        w = np.array(O.bodies[self.members[0]].state.angVel)
+        gyration = self.k.omega * (a[2] - 1.0) if O.time >= self.k.start else 0.0  # omega (e_z - a) . a
+        return float(w @ a - gyration)
 
     def means(self):
         out = self.sums / max(self.n, 1)
@@ -319,7 +349,7 @@ def simulate(ctx):
     r_min = min(float(np.min(cell[1])), float(np.min(template["radii"])) * p["size_m"] * (1 - p["size_spread"]))
     O.engines = [
         ForceResetter(),
-        InsertionSortCollider([aabb, Bo1_Facet_Aabb()], verletDist=0.2 * r_min),
+        InsertionSortCollider([aabb, Bo1_Facet_Aabb()], verletDist=0.2 * r_min, avoidSelfInteractionMask=LINERS_APART),
         InteractionLoop([ig2, Ig2_Facet_Sphere_ScGeom()], [jcf, mindlin],
                         [Law2_ScGeom_JCFpmPhys_JointedCohesiveFrictionalPM(), Law2_ScGeom_MindlinPhys_Mindlin()]),
         PyRunner(command="cone_mantle_control()", iterPeriod=EVERY, initRun=True),
@@ -468,7 +498,7 @@ def simulate(ctx):
                          control.spin, math.remainder(psi, 2 * math.pi), spheres, float(full), means[4] / k.share))
             a_now, a_want = control.axis_now(), k.axis(psi)
             kin_rows.append((O.time, float(np.arccos(np.clip(a_now @ a_want, -1, 1))), float(np.arccos(np.clip(a_now[2], -1, 1))),
-                             math.atan2(-a_now[1], -a_now[0]), control.spin_angle(psi)))
+                             math.atan2(-a_now[1], -a_now[0]), control.turned, control.drift(psi), control.facet_spin()))
             if O.iter % 500 < sample_steps:
                 scene_kit.check_health(health_box[0], health_box[1], p["max_speed_m_s"])
     moving_s = time.perf_counter() - moving_since if moving_since else 0.0
@@ -559,7 +589,8 @@ def respond(ctx, p, k, rows, kin, product, residence, break_z, bonds_made, feed,
                    [[tb, mass, size, float(bonded)] for tb, mass, size, bonded in product])
     ctx.add_series("breakage_level", ["z_m", "broken_bonds"], list(zip((0.5 * (edges[1:] + edges[:-1])).tolist(),
                                                                      hist.tolist())))
-    ctx.add_series("kinematics", ["time_s", "axis_error_rad", "tilt_rad", "lean_azimuth_rad", "spin_angle_rad"],
+    ctx.add_series("kinematics", ["time_s", "axis_error_rad", "tilt_rad", "lean_azimuth_rad", "spin_angle_rad",
+                                  "facet_drift_rad", "facet_spin_rad_s"],
                    kin.tolist())
     return {"responses": responses,
             "diagnostics": {"steps": O.iter, "dt_s": O.dt, "rocks_left": len(feed.rocks), "fed_mass_kg": feed.fed_mass,
