@@ -14,6 +14,8 @@ from conftest import SCENES, requires_yade
 sys.path.insert(0, str(SCENES))
 import crusher_chamber as cc  # noqa: E402
 
+ECCENTRIC_HZ = 16.0  # the short run's eccentric speed
+
 
 def test_dominant_frequency_finds_a_sine_in_noise_from_a_few_periods():
     rng = np.random.default_rng(3)
@@ -50,11 +52,13 @@ def test_a_malformed_profile_fails_the_run_with_the_file_and_reason(tmp_path, na
 @pytest.fixture(scope="module")
 def short_run(tmp_path_factory):
     """A test-fidelity run on the shipped STL liners: the first fill settles for 0.1 s, then the mantle nutates
-    at 8 Hz and spins freely."""
+    at 16 Hz (six cycles in the 0.4 s left: at 8 Hz the three cycles' periodogram put the peak of the force's
+    pulse train at 12 Hz in two of four runs) and spins freely."""
     from dem_cal.trying import try_scene
 
-    liners = {"mantle_profile": "lab_mantle.stl", "concave_profile": "lab_concave_new.stl"}
-    return try_scene("cone_crusher", {"mantle_spin": "free", **liners}, "test", 1, tmp_path_factory.mktemp("cone"), 1800)
+    sets = {"mantle_spin": "free", "eccentric_frequency_Hz": ECCENTRIC_HZ,
+            "mantle_profile": "lab_mantle.stl", "concave_profile": "lab_concave_new.stl"}
+    return try_scene("cone_crusher", sets, "test", 1, tmp_path_factory.mktemp("cone"), 1800)
 
 
 @requires_yade
@@ -71,12 +75,12 @@ def test_the_mantle_yade_moves_keeps_the_close_and_open_side_settings(short_run)
     kin = pd.read_csv(f"{out['run_dir']}/series.csv")
     kin = kin[kin.series == "kinematics"]
     assert kin.axis_error_rad.max() < 1e-4  # the axis follows omega (e_z - a) to a tenth of a mrad
-    # the lean turns round at the eccentric frequency: two samples 1/32 s apart are 1/4 turn apart
+    # the lean turns round at the eccentric frequency
     start = json.loads((Path(out["run_dir"]) / "params.json").read_text())["params"]["mantle_start_s"]
     moving = kin[kin.time_s > start + 0.01]
     turn = np.unwrap(moving.lean_azimuth_rad.to_numpy())
     rate = np.polyfit(moving.time_s, turn, 1)[0] / (2 * math.pi)
-    assert rate == pytest.approx(8.0, rel=0.01)
+    assert rate == pytest.approx(ECCENTRIC_HZ, rel=0.01)
 
 
 @requires_yade
@@ -115,7 +119,7 @@ def test_a_short_run_feeds_crushes_and_discharges_fragments(short_run):
 @pytest.mark.yade
 def test_the_mantle_force_beats_at_the_eccentric_frequency(short_run):
     r = short_run["responses"]
-    assert r["pressure_frequency_Hz"] == pytest.approx(8.0, rel=0.15)
+    assert r["pressure_frequency_Hz"] == pytest.approx(ECCENTRIC_HZ, rel=0.15)
 
 
 @requires_yade
