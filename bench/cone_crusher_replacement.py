@@ -14,8 +14,9 @@ where the modes differ: before it the first fill settles, and position-triggered
 bonds the rocks below the damage level) and the product's difference, against the stated tolerance
 (P50 and P80 within 15 %: at this fidelity a fragment is a handful of spheres).  With several seeds it
 also pools each mode's discharged pieces of the steady windows into one product (a seed's ~70 pieces
-scatter by more than 15 %) and bootstraps the pieces for a 90 % interval of the pooled difference, and
-prints how far one mode's seeds scatter among themselves.  The gain grows with the
+scatter by more than 15 %) and bootstraps the pieces for a 90 % interval of the pooled difference (equality
+within the tolerance is shown only when both intervals lie inside it), and prints how far one mode's seeds
+scatter among themselves.  The gain grows with the
 cost of a meta-particle over its host clump: ``surface_protrusion=1`` makes meta-particles of their hosts'
 size (2.5x the spheres of the levels' default 0, trimmed to the room round each host).  A deeper hopper
 (``hopper_height_m=0.45``) keeps more rocks waiting as clumps; its first fill falls further, so give
@@ -63,8 +64,9 @@ def main(level: str, sets: dict, seeds: list[int]) -> None:
     start = sets.get("mantle_start_s", json.loads(SCENE.read_text())["parameters"]["mantle_start_s"]["default"])
     params = {"at_time": {"replace_time_s": float(start), **sets, "replacement": "at_time"},
               "position": {**sets, "replacement": "position"}}
-    variants = {(mode, s): (level, params[mode], s) for mode in MODES for s in seeds}  # at_time (longest) first
-    results = run_side_by_side("cone_crusher", variants)
+    variants = {f"{mode}_seed{s}": (level, params[mode], s) for mode in MODES for s in seeds}  # at_time first
+    runs = run_side_by_side("cone_crusher", variants)
+    results = {(mode, s): runs[f"{mode}_seed{s}"] for mode in MODES for s in seeds}
     cpu = resource.getrusage(resource.RUSAGE_CHILDREN)
     print("level %s, seeds %s; CPU time of the YADE runs together: %.1f s user + %.1f s system"
           % (level, seeds, cpu.ru_utime, cpu.ru_stime))
@@ -102,11 +104,12 @@ def main(level: str, sets: dict, seeds: list[int]) -> None:
              total("at_time", "stepping_after_mantle_start_s") / total("position", "stepping_after_mantle_start_s")))
     pools = {mode: pd.concat([steady_pieces(results[(mode, s)]) for s in seeds]) for mode in MODES}
     rng = np.random.default_rng(0)
-    verdicts = []
+    verdicts, shown = [], []
     for name, q in QUANTILES.items():
         sizes = {mode: [results[(mode, s)]["responses"]["product_%s_m" % name.lower()] for s in seeds] for mode in MODES}
         diff, lo, hi = pooled_difference(pools["at_time"], pools["position"], q, rng)
         verdicts.append(abs(diff) <= TOLERANCE)
+        shown.append(-TOLERANCE <= lo and hi <= TOLERANCE)
         print("%s pooled over %d/%d pieces: at_time %.2f mm, position %.2f mm: %+.1f %% (90 %% bootstrap interval "
               "%+.1f to %+.1f %%); one seed's scatter (largest over smallest - 1): at_time %.0f %%, position %.0f %%"
               % (name, len(pools["at_time"]), len(pools["position"]),
@@ -115,7 +118,9 @@ def main(level: str, sets: dict, seeds: list[int]) -> None:
                  diff * 100, lo * 100, hi * 100,
                  (max(sizes["at_time"]) / min(sizes["at_time"]) - 1) * 100,
                  (max(sizes["position"]) / min(sizes["position"]) - 1) * 100))
-    print("pooled product -> %s the %.0f %% tolerance" % ("within" if all(verdicts) else "outside", TOLERANCE * 100))
+    print("pooled product -> %s the %.0f %% tolerance; equal within it %s (both 90 %% intervals inside +-%.0f %%)"
+          % ("within" if all(verdicts) else "outside", TOLERANCE * 100, "shown" if all(shown) else "not shown",
+             TOLERANCE * 100))
 
 
 if __name__ == "__main__":
