@@ -13,7 +13,9 @@ sector of ``sector_angle_rad`` centred on the x axis between two low-friction si
   turns at the eccentric frequency; the mantle is lifted until the close side setting is
   ``css_m``.  A PyRunner before NewtonIntegrator sets its angular velocity every ten steps to
   omega (e_z - a(t)) + spin a(t) at the interval's midpoint (YADE_NOTES), spin set or free (driven by the rocks' torque
-  about the mantle axis against its inertia and a bearing drag).
+  about the mantle axis against its inertia and a bearing drag), and puts the facets back where the gyration alone
+  has them: the surface of revolution is the same at any spin, so the spin is in their angular velocity only and
+  the facets, which cover the sector and a margin, stay over it.
 - **Feed**: rocks (clumps of ``shape_stl``) fill the hopper and the chamber at random at the start;
   until the mantle starts to move at ``mantle_start_s`` the settling bed is topped up wherever it
   leaves room (a dense first fill).  Then rocks are fed at ``feed_rate_kg_s`` into the top layer of
