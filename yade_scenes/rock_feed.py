@@ -17,7 +17,8 @@ def random_positions(inside, lo, hi, radii, rng, tries=40, obstacles=None):
     ``inside(centre, radius)`` says whether a ball fits the region (the box ``lo``-``hi`` bounds the
     draws); ``obstacles`` = (centres, radii) are balls already there that a new one must not overlap.
     Returns (centres, the indices placed).  A ball's tries are drawn and checked against the others
-    together (in a full hopper most tries fail, and one at a time they were a quarter of a crusher run),
+    together (in a full hopper most tries fail; cProfile put the one-at-a-time loop at a quarter of a crusher
+    run, but timed side by side it was 4 % of the stepping and most of the first fill's build),
     then the generator is left as if drawn one by one up to the try taken: a seed places what it did.
     """
     lo, hi = np.asarray(lo, float), np.asarray(hi, float)
