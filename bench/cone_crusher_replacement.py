@@ -2,7 +2,8 @@
 
 Run from the project root:  .venv/bin/python bench/cone_crusher_replacement.py [LEVEL] [NAME=VALUE ...]
 (default level: test; NAME=VALUE sets a scene parameter for both runs, e.g. max_time_s=0.4; seeds=4,5,6 the
-seeds, default 3: one pair of runs per seed, all on the two cores, the longest first)
+seeds, default 3: one pair of runs per seed, all on the two cores, the longest first; workdir=DIR keeps the
+runs in DIR, and a run that already finished there is read back: a stopped benchmark resumes)
 
 Two real YADE runs of the `cone_crusher` scene side by side (one per core), same seed, so the same
 first fill and feed: `replacement=at_time` (every host clump becomes a bonded meta-particle when the
@@ -33,7 +34,8 @@ import pandas as pd
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "yade_scenes"))
 from crusher_chamber import mass_percentile  # noqa: E402
-from side_by_side import run_side_by_side, split_args  # noqa: E402
+from dem_cal.scenes import load_scene  # noqa: E402
+from side_by_side import overlap, run_side_by_side, split_args  # noqa: E402
 
 TOLERANCE = 0.15
 MODES = ("at_time", "position")
@@ -60,48 +62,61 @@ def pooled_difference(a: pd.DataFrame, b: pd.DataFrame, q: float, rng: np.random
     return ratio(a, b), float(np.percentile(boot, 5)), float(np.percentile(boot, 95))
 
 
-def main(level: str, sets: dict, seeds: list[int]) -> None:
+def main(level: str, sets: dict, seeds: list[int], workdir: str | None = None) -> None:
     start = sets.get("mantle_start_s", json.loads(SCENE.read_text())["parameters"]["mantle_start_s"]["default"])
     params = {"at_time": {"replace_time_s": float(start), **sets, "replacement": "at_time"},
               "position": {**sets, "replacement": "position"}}
     variants = {f"{mode}_seed{s}": (level, params[mode], s) for mode in MODES for s in seeds}  # at_time first
-    runs = run_side_by_side("cone_crusher", variants)
+    runs = run_side_by_side("cone_crusher", variants, workdir=workdir)
     results = {(mode, s): runs[f"{mode}_seed{s}"] for mode in MODES for s in seeds}
     cpu = resource.getrusage(resource.RUSAGE_CHILDREN)
-    print("level %s, seeds %s; CPU time of the YADE runs together: %.1f s user + %.1f s system"
+    print("level %s, seeds %s; CPU time of the YADE runs made now, together: %.1f s user + %.1f s system"
           % (level, seeds, cpu.ru_utime, cpu.ru_stime))
-    print("%-9s %4s %8s %10s %11s %9s %8s %10s %7s %8s %8s %9s" % (
+    code = load_scene("cone_crusher", source="benchmark").code_hash()
+    print("%-9s %4s %8s %10s %11s %9s %8s %10s %7s %8s %8s %9s  %s" % (
         "mode", "seed", "status", "stepping_s", "after_start", "steps", "spheres", "replaced", "pieces", "P50_mm",
-        "P80_mm", "pass_CSS"))
+        "P80_mm", "pass_CSS", "ran"))
     failed = [key for key, out in results.items() if out["status"] != "ok"]
     for (mode, s), out in results.items():
         if out["status"] != "ok":
             print("%-9s %4d failed: %s" % (mode, s, out.get("reason")))
             continue
         d, r = out["diagnostics"], out["responses"]
-        print("%-9s %4d %8s %10.1f %11.1f %9d %8d %10d %7d %8.2f %8.2f %9.3f" % (
+        print("%-9s %4d %8s %10.1f %11.1f %9d %8d %10d %7d %8.2f %8.2f %9.3f  %s" % (
             mode, s, out["status"], d["timings_s"]["stepping_s"], d["stepping_after_mantle_start_s"], d["steps"],
             r["max_spheres"], r["replaced_rocks"], len(steady_pieces(out)),
-            r["product_p50_m"] * 1e3, r["product_p80_m"] * 1e3, r["product_passing_css"]))
+            r["product_p50_m"] * 1e3, r["product_p80_m"] * 1e3, r["product_passing_css"],
+            "read back from %s%s" % (workdir, "" if out["scene_hash"] == code else
+                                     ", code %s (this code %s)" % (out["scene_hash"][:12], code[:12]))
+            if out["reused"] else "now"))
     if failed:
         return
+    paired = []  # seeds whose two runs ran side by side, so that their times compare
     for s in seeds:
         a, b = results[("at_time", s)], results[("position", s)]
+        together = overlap(a, b)
+        if together >= 0.9:
+            paired.append(s)
         diffs = {name: b["responses"]["product_%s_m" % name.lower()] / a["responses"]["product_%s_m" % name.lower()] - 1
                  for name in QUANTILES}
-        print("seed %d: speed-up %.2fx (after the mantle starts %.2fx); product, position vs at_time: P50 %+.1f %%, "
-              "P80 %+.1f %%" % (s, a["diagnostics"]["timings_s"]["stepping_s"] / b["diagnostics"]["timings_s"]["stepping_s"],
-                              a["diagnostics"]["stepping_after_mantle_start_s"]
-                              / b["diagnostics"]["stepping_after_mantle_start_s"],
-                              diffs["P50"] * 100, diffs["P80"] * 100))
+        print("seed %d: speed-up %.2fx (after the mantle starts %.2fx; %s); product, position vs at_time: "
+              "P50 %+.1f %%, P80 %+.1f %%" % (
+                  s, a["diagnostics"]["timings_s"]["stepping_s"] / b["diagnostics"]["timings_s"]["stepping_s"],
+                  a["diagnostics"]["stepping_after_mantle_start_s"] / b["diagnostics"]["stepping_after_mantle_start_s"],
+                  "side by side" if together >= 0.9 else "NOT side by side: together %.0f %% of the shorter run, "
+                  "so the machine's speed may differ between them" % (together * 100),
+                  diffs["P50"] * 100, diffs["P80"] * 100))
 
     def total(mode, key):
         return sum(results[(mode, s)]["diagnostics"][key] if key != "stepping_s"
-                   else results[(mode, s)]["diagnostics"]["timings_s"][key] for s in seeds)
-    print("speed-up of position-triggered replacement (stepping time at_time / position, all seeds): %.2fx (goal 3x); "
-          "after the mantle starts (at_time replaces then): %.2fx"
-          % (total("at_time", "stepping_s") / total("position", "stepping_s"),
-             total("at_time", "stepping_after_mantle_start_s") / total("position", "stepping_after_mantle_start_s")))
+                   else results[(mode, s)]["diagnostics"]["timings_s"][key] for s in paired)
+    if paired:
+        print("speed-up of position-triggered replacement (stepping time at_time / position, seeds %s run side by "
+              "side): %.2fx (goal 3x); after the mantle starts (at_time replaces then): %.2fx"
+              % (paired, total("at_time", "stepping_s") / total("position", "stepping_s"),
+                 total("at_time", "stepping_after_mantle_start_s") / total("position", "stepping_after_mantle_start_s")))
+    else:
+        print("speed-up: no seed's two runs ran side by side")
     pools = {mode: pd.concat([steady_pieces(results[(mode, s)]) for s in seeds]) for mode in MODES}
     rng = np.random.default_rng(0)
     verdicts, shown = [], []
@@ -126,4 +141,6 @@ def main(level: str, sets: dict, seeds: list[int]) -> None:
 if __name__ == "__main__":
     words, sets, _ = split_args(sys.argv[1:])
     seeds = str(sets.pop("seeds", sets.pop("seed", 3)))
-    main(words[0] if words else "test", sets, [int(float(s)) for s in seeds.split(",")])
+    workdir = sets.pop("workdir", None)
+    main(words[0] if words else "test", sets, [int(float(s)) for s in seeds.split(",")],
+         None if workdir is None else str(workdir))

@@ -1,8 +1,12 @@
 """Real YADE runs of one scene, two at a time (one per core), for benchmarks that compare variants.
 
-Each variant is a fidelity level and scene parameters; every run gets its own scratch directory and
-the wall time of the whole run (``bench_wall_s``) beside what the scene itself timed.
+Each variant is a fidelity level and scene parameters; every run gets its own directory and the wall
+time of the whole run (``bench_wall_s``) beside what the scene itself timed.  Given the folder of an
+earlier benchmark (``workdir``), a variant that already finished there with the same parameters, seed
+and level is read back, not run again: an hour-long benchmark stopped half way resumes.
 """
+import json
+import os
 import sys
 import tempfile
 import time
@@ -10,24 +14,57 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-from dem_cal.trying import parse_sets, try_scene  # noqa: E402
+from dem_cal.scenes import load_scene  # noqa: E402
+from dem_cal.trying import parse_sets, scene_params, try_scene  # noqa: E402
 
 
-def run_side_by_side(scene: str, variants: dict[str, tuple], seed: int = 1,
-                     timeout_s: float = 7200.0) -> dict[str, dict]:
+def run_side_by_side(scene: str, variants: dict[str, tuple], seed: int = 1, timeout_s: float = 7200.0,
+                     workdir: str | Path | None = None) -> dict[str, dict]:
     """{name: (level, params) or (level, params, seed)} -> {name: the run's outcome}, two runs at once, in the
-    order given (put the longest first, so the two cores finish together)."""
-    work = Path(tempfile.mkdtemp(prefix=f"dem-cal-bench-{scene}-"))
+    order given (put the longest first, so the two cores finish together).  Each outcome says when the run
+    ran (``ran_from``/``ran_to``, epoch s), whether it was read back from ``workdir`` (``reused``) and the code
+    it ran (``scene_hash``)."""
+    work = Path(workdir) if workdir else Path(tempfile.mkdtemp(prefix=f"dem-cal-bench-{scene}-"))
+    decl = load_scene(scene, source="benchmark")
+    print(f"benchmark runs in {work}", flush=True)
 
     def one(name: str) -> dict:
         level, params, *own_seed = variants[name]
-        t0 = time.perf_counter()
-        out = try_scene(scene, params, level, own_seed[0] if own_seed else seed, work / name, timeout_s)
-        out["bench_wall_s"] = time.perf_counter() - t0
+        run_seed = own_seed[0] if own_seed else seed
+        done = finished_run(work / name, scene_params(decl, params, level), run_seed, level)
+        if done:
+            return done
+        t0, started = time.perf_counter(), time.time()
+        out = try_scene(scene, params, level, run_seed, work / name, timeout_s)
+        out.update(bench_wall_s=time.perf_counter() - t0, ran_from=started, ran_to=time.time(), reused=False,
+                   scene_hash=decl.code_hash())
         return out
 
     with ThreadPoolExecutor(2) as pool:
         return dict(zip(variants, pool.map(one, variants)))
+
+
+def finished_run(folder: Path, params: dict, seed: int, fidelity: str) -> dict | None:
+    """The outcome of a run that finished in ``folder`` with these parameters, seed and level, or None; its
+    time span from the start its log records to its result file's time."""
+    for spec_path in sorted(folder.glob("*/params.json")):
+        spec, result = json.loads(spec_path.read_text()), spec_path.parent / "result.json"
+        if (spec["params"], spec["seed"], spec["fidelity"]) != (params, seed, fidelity) or not result.exists():
+            continue
+        out = json.loads(result.read_text())
+        if out.get("status") != "ok":
+            continue
+        log = (spec_path.parent / "yade.log").read_text().splitlines()
+        started = [line.rsplit(" at ", 1)[1] for line in log if line.startswith("--- dem-cal:")][-1]
+        return {**out, "run_dir": str(spec_path.parent), "reused": True, "scene_hash": spec["scene_hash"],
+                "ran_from": time.mktime(time.strptime(started)), "ran_to": os.path.getmtime(result)}
+    return None
+
+
+def overlap(a: dict, b: dict) -> float:
+    """Share of the shorter of two runs during which the other ran too (1: side by side throughout)."""
+    shared = min(a["ran_to"], b["ran_to"]) - max(a["ran_from"], b["ran_from"])
+    return max(shared, 0.0) / min(a["ran_to"] - a["ran_from"], b["ran_to"] - b["ran_from"])
 
 
 def split_args(args: list[str]) -> tuple[list[str], dict, dict[str, dict]]:

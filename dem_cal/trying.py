@@ -7,7 +7,7 @@ from pathlib import Path
 from dem_cal.errors import StudyError
 from dem_cal.planning import scene_run_id
 from dem_cal.runner import check_yade, execute_run, write_params
-from dem_cal.scenes import load_scene
+from dem_cal.scenes import SceneDeclaration, load_scene
 
 
 def parse_sets(pairs: list[str]) -> dict[str, float | str]:
@@ -24,17 +24,23 @@ def parse_sets(pairs: list[str]) -> dict[str, float | str]:
     return out
 
 
+def scene_params(decl: SceneDeclaration, sets: dict[str, float | str] | None, fidelity: str) -> dict:
+    """The parameters a run of ``decl`` gets: its fidelity level's defaults, ``sets`` checked over them."""
+    if fidelity not in decl.fidelity:
+        raise StudyError("--fidelity", fidelity, f"scene {decl.name!r} has fidelity levels {sorted(decl.fidelity)}.")
+    params = decl.defaults(fidelity)
+    for name, value in (sets or {}).items():
+        if name not in decl.parameters:
+            raise StudyError("--set", name, f"not a parameter of {decl.name!r}. Known: {', '.join(sorted(decl.parameters))}.")
+        params[name] = decl.parameters[name].check(value, "--set", name, Path.cwd())
+    return params
+
+
 def try_scene(scene: str, sets: dict[str, float] | None = None, fidelity: str = "test", seed: int = 0,
               workdir: str | Path | None = None, timeout_s: float = 3600.0, threads: int = 1) -> dict:
     """Run ``scene`` once with ``sets`` over its fidelity defaults; return the outcome and its run directory."""
     decl = load_scene(scene, source="dem-cal try")
-    if fidelity not in decl.fidelity:
-        raise StudyError("--fidelity", fidelity, f"scene {scene!r} has fidelity levels {sorted(decl.fidelity)}.")
-    params = decl.defaults(fidelity)
-    for name, value in (sets or {}).items():
-        if name not in decl.parameters:
-            raise StudyError("--set", name, f"not a parameter of {scene!r}. Known: {', '.join(sorted(decl.parameters))}.")
-        params[name] = decl.parameters[name].check(value, "--set", name, Path.cwd())
+    params = scene_params(decl, sets, fidelity)
     check_yade()
     base = Path(workdir) if workdir else Path(tempfile.mkdtemp(prefix=f"dem-cal-try-{scene}-"))
     scene_hash = decl.code_hash()
