@@ -13,7 +13,8 @@ time, the steps, the most spheres in the scene and the product size (P50, P80, p
 then the speed-up (stepping time at_time / position; over the whole run, and after the mantle starts,
 where the modes differ: before it the first fill settles, and position-triggered replacement already
 bonds the rocks below the damage level) and the product's difference, against the stated tolerance
-(P50 and P80 within 15 %: at this fidelity a fragment is a handful of spheres).  With several seeds it
+(P50 and P80 within 15 %: at this fidelity a fragment is a handful of spheres; and the passing curve within
+0.10 of the product's mass at every sieve of a root-2 series from 2 to 32 mm).  With several seeds it
 also pools each mode's discharged pieces of the steady windows into one product (a seed's ~70 pieces
 scatter by more than 15 %) and bootstraps the pieces for a 90 % interval of the pooled difference (equality
 within the tolerance is shown only when both intervals lie inside it), and prints how far one mode's seeds
@@ -38,6 +39,8 @@ from dem_cal.scenes import load_scene  # noqa: E402
 from side_by_side import overlap, run_side_by_side, split_args  # noqa: E402
 
 TOLERANCE = 0.15
+PASSING_TOLERANCE = 0.10  # on the passing curve: mass fraction passing each sieve, in fractions of the product
+SIEVES_M = 0.002 * np.sqrt(2.0) ** np.arange(9)  # 2 to 32 mm, a root-2 series
 MODES = ("at_time", "position")
 QUANTILES = {"P50": 0.5, "P80": 0.8}
 SCENE = Path(__file__).resolve().parent.parent / "yade_scenes" / "cone_crusher.json"
@@ -60,6 +63,22 @@ def pooled_difference(a: pd.DataFrame, b: pd.DataFrame, q: float, rng: np.random
     boot = [ratio(a.iloc[rng.integers(0, len(a), len(a))], b.iloc[rng.integers(0, len(b), len(b))])
             for _ in range(draws)]
     return ratio(a, b), float(np.percentile(boot, 5)), float(np.percentile(boot, 95))
+
+
+def passing(pieces: pd.DataFrame) -> np.ndarray:
+    """Mass fraction of the pieces passing each of ``SIEVES_M``."""
+    size, mass = pieces.size_m.to_numpy(), pieces.mass_kg.to_numpy()
+    return np.array([mass[size <= sieve].sum() for sieve in SIEVES_M]) / mass.sum()
+
+
+def passing_difference(a: pd.DataFrame, b: pd.DataFrame, rng: np.random.Generator,
+                       draws: int = 2000) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Passing curve of pool b minus that of pool a at each sieve, and its bootstrap 90 % interval per sieve.
+    A curve is read where a percentile is not: the product's mass is bimodal (fragments of a few spheres,
+    and rocks that passed whole or nearly), and its median can sit on the flat between them."""
+    boot = np.array([passing(b.iloc[rng.integers(0, len(b), len(b))]) - passing(a.iloc[rng.integers(0, len(a), len(a))])
+                     for _ in range(draws)])
+    return passing(b) - passing(a), np.percentile(boot, 5, axis=0), np.percentile(boot, 95, axis=0)
 
 
 def main(level: str, sets: dict, seeds: list[int], workdir: str | None = None) -> None:
@@ -136,6 +155,21 @@ def main(level: str, sets: dict, seeds: list[int], workdir: str | None = None) -
     print("pooled product -> %s the %.0f %% tolerance; equal within it %s (both 90 %% intervals inside +-%.0f %%)"
           % ("within" if all(verdicts) else "outside", TOLERANCE * 100, "shown" if all(shown) else "not shown",
              TOLERANCE * 100))
+    diff, lo, hi = passing_difference(pools["at_time"], pools["position"], rng)
+    curves = {mode: np.array([passing(steady_pieces(results[(mode, s)])) for s in seeds]) for mode in MODES}
+    print("passing curves (mass fraction passing), pooled, and position minus at_time with its 90 %% interval; "
+          "then how far one mode's seeds spread (largest - smallest):")
+    print("%9s %8s %9s %8s %17s %14s %15s" % ("sieve_mm", "at_time", "position", "diff", "interval", "spread_at_time",
+                                            "spread_position"))
+    for i, sieve in enumerate(SIEVES_M):
+        print("%9.1f %8.3f %9.3f %+8.3f %8.3f to %+.3f %14.3f %15.3f" % (
+            sieve * 1e3, passing(pools["at_time"])[i], passing(pools["position"])[i], diff[i], lo[i], hi[i],
+            np.ptp(curves["at_time"][:, i]), np.ptp(curves["position"][:, i])))
+    print("passing curves -> largest difference %.3f: %s the %.2f tolerance; equal within it %s (every sieve's 90 %% "
+          "interval inside +-%.2f); the seeds of one mode spread by up to %.3f (at_time) and %.3f (position)"
+          % (np.abs(diff).max(), "within" if np.abs(diff).max() <= PASSING_TOLERANCE else "outside", PASSING_TOLERANCE,
+             "shown" if (lo >= -PASSING_TOLERANCE).all() and (hi <= PASSING_TOLERANCE).all() else "not shown",
+             PASSING_TOLERANCE, np.ptp(curves["at_time"], axis=0).max(), np.ptp(curves["position"], axis=0).max()))
 
 
 if __name__ == "__main__":
