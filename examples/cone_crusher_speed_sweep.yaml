@@ -9,6 +9,8 @@ name: cone_crusher_speed_sweep
 description: Capacity, compressions, product and power against the eccentric speed.
 scene: cone_crusher
 fidelity: test
+fixed:
+  sector_angle_rad: 1.047  # the 60 degree sector the README's numbers ran at (the test level's is 30)
 
 factors:
   - {name: eccentric_frequency_Hz, low: 8.0, high: 16.0, unit: Hz}   # 480-960 rpm
