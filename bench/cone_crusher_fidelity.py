@@ -7,7 +7,7 @@ level's name is its label), e.g. max_time_s=0.35 steady_start_s=0.15 fine:max_ti
 fine:steady_start_s=0.06; LABEL/LEVEL runs a level again under another label, so that one parameter's cost
 is read at one level: test wide/test wide:sector_angle_rad=1.047 ref=wide; LABEL:seed=N gives a run its own
 seed (default 1); ref=LABEL picks the run the others are compared with, ref=LABEL,LABEL one per seed: each run is
-compared with the one of its own seed)
+compared with the one of its own seed; workdir=DIR keeps the runs in DIR and reads back those finished there)
 
 The levels run as real YADE runs of the `cone_crusher` scene, two side by side (one per core), same
 seed.  Per level: spheres at most, rocks replaced, time step, steps, simulated time, the stepping's
@@ -29,12 +29,13 @@ COMPARED = ("capacity_t_h", "product_p50_m", "product_p80_m", "power_W", "broken
             "bond_breakage_rate_1_s", "mass_in_chamber_kg", "pressure_frequency_Hz")
 
 
-def main(runs: dict[str, str], common: dict, per: dict[str, dict], refs: tuple[str, ...] = ()) -> None:
+def main(runs: dict[str, str], common: dict, per: dict[str, dict], refs: tuple[str, ...] = (),
+         workdir: str | None = None) -> None:
     """``runs``: {label: level}; ``per``: {label: its own parameters (and ``seed``)}."""
     own = {label: dict(per.get(label, {})) for label in runs}
     seeds = {label: int(own[label].pop("seed", 1)) for label in runs}
     results = run_side_by_side("cone_crusher", {
-        label: (level, {**common, **own[label]}, seeds[label]) for label, level in runs.items()})
+        label: (level, {**common, **own[label]}, seeds[label]) for label, level in runs.items()}, workdir=workdir)
     cpu = resource.getrusage(resource.RUSAGE_CHILDREN)
     print("CPU time of the YADE runs (all levels together): %.1f s user + %.1f s system" % (cpu.ru_utime, cpu.ru_stime))
     print("%-8s %-8s %7s %8s %8s %9s %9s %7s %10s %11s %7s" % (
@@ -78,4 +79,5 @@ if __name__ == "__main__":
     unknown = [lv for lv in runs.values() if lv not in ORDER] + [label for label in per if label not in runs]
     if unknown:
         sys.exit("unknown level(s) or label(s) %s: the cone crusher has %s" % (", ".join(unknown), ", ".join(ORDER)))
-    main(runs, common, per, refs)
+    workdir = common.pop("workdir", None)
+    main(runs, common, per, refs, None if workdir is None else str(workdir))
