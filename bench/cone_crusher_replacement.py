@@ -156,6 +156,7 @@ def main(level: str, sets: dict, seeds: list[int], workdir: str | None = None) -
           % ("within" if all(verdicts) else "outside", TOLERANCE * 100, "shown" if all(shown) else "not shown",
              TOLERANCE * 100))
     diff, lo, hi = passing_difference(pools["at_time"], pools["position"], rng)
+    pooled = {mode: passing(pools[mode]) for mode in MODES}
     curves = {mode: np.array([passing(steady_pieces(results[(mode, s)])) for s in seeds]) for mode in MODES}
     print("passing curves (mass fraction passing), pooled, and position minus at_time with its 90 %% interval; "
           "then how far one mode's seeds spread (largest - smallest):")
@@ -163,7 +164,7 @@ def main(level: str, sets: dict, seeds: list[int], workdir: str | None = None) -
                                             "spread_position"))
     for i, sieve in enumerate(SIEVES_M):
         print("%9.1f %8.3f %9.3f %+8.3f %8.3f to %+.3f %14.3f %15.3f" % (
-            sieve * 1e3, passing(pools["at_time"])[i], passing(pools["position"])[i], diff[i], lo[i], hi[i],
+            sieve * 1e3, pooled["at_time"][i], pooled["position"][i], diff[i], lo[i], hi[i],
             np.ptp(curves["at_time"][:, i]), np.ptp(curves["position"][:, i])))
     print("passing curves -> largest difference %.3f: %s the %.2f tolerance; equal within it %s (every sieve's 90 %% "
           "interval inside +-%.2f); the seeds of one mode spread by up to %.3f (at_time) and %.3f (position)"

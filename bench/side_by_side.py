@@ -14,6 +14,7 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+from dem_cal.runner import read_finished  # noqa: E402
 from dem_cal.scenes import load_scene  # noqa: E402
 from dem_cal.trying import parse_sets, scene_params, try_scene  # noqa: E402
 
@@ -48,16 +49,16 @@ def finished_run(folder: Path, params: dict, seed: int, fidelity: str) -> dict |
     """The outcome of a run that finished in ``folder`` with these parameters, seed and level, or None; its
     time span from the start its log records to its result file's time."""
     for spec_path in sorted(folder.glob("*/params.json")):
-        spec, result = json.loads(spec_path.read_text()), spec_path.parent / "result.json"
-        if (spec["params"], spec["seed"], spec["fidelity"]) != (params, seed, fidelity) or not result.exists():
+        spec, run_dir = json.loads(spec_path.read_text()), spec_path.parent
+        if (spec["params"], spec["seed"], spec["fidelity"]) != (params, seed, fidelity):
             continue
-        out = json.loads(result.read_text())
-        if out.get("status") != "ok":
+        out = read_finished(run_dir)
+        if out is None:
             continue
-        log = (spec_path.parent / "yade.log").read_text().splitlines()
+        log = (run_dir / "yade.log").read_text().splitlines()
         started = [line.rsplit(" at ", 1)[1] for line in log if line.startswith("--- dem-cal:")][-1]
-        return {**out, "run_dir": str(spec_path.parent), "reused": True, "scene_hash": spec["scene_hash"],
-                "ran_from": time.mktime(time.strptime(started)), "ran_to": os.path.getmtime(result)}
+        return {**out, "run_dir": str(run_dir), "reused": True, "scene_hash": spec["scene_hash"],
+                "ran_from": time.mktime(time.strptime(started)), "ran_to": os.path.getmtime(run_dir / "result.json")}
     return None
 
 
