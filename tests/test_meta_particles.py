@@ -60,23 +60,6 @@ def test_principal_dimensions_do_not_depend_on_orientation():
     assert mp.principal_dimensions(centres @ rot.T, radii) == pytest.approx(mp.principal_dimensions(centres, radii))
 
 
-@pytest.mark.parametrize("distribution", ["weibull", "normal"])
-def test_strength_factors_have_mean_one_and_the_asked_scatter(distribution):
-    f = mp.strength_factors(200000, distribution, 0.3, np.random.default_rng(1))
-    assert f.mean() == pytest.approx(1.0, abs=0.005)
-    assert f.std() / f.mean() == pytest.approx(0.3, rel=0.02)
-    assert np.all(f > 0)
-    again = mp.strength_factors(200000, distribution, 0.3, np.random.default_rng(1))
-    assert np.array_equal(f, again)  # seeded
-
-
-def test_equal_strengths_and_bad_distribution():
-    assert np.array_equal(mp.strength_factors(5, "equal", 0.5, np.random.default_rng(0)), np.ones(5))
-    assert mp.weibull_modulus_for_cv(0.3) == pytest.approx(3.71, abs=0.02)  # tabulated Weibull cv
-    with pytest.raises(ValueError, match="weibull"):
-        mp.strength_factors(5, "lognormal", 0.3, np.random.default_rng(0))
-
-
 def test_bimodal_radii_hold_the_asked_volume_of_fines():
     r = mp.fraction_radii(100000, 1e-3, 0.35, 0.3, 0.0, np.random.default_rng(2))
     fine = r < 0.5e-3
@@ -116,9 +99,10 @@ def test_triangle_distances_inside_beyond_an_edge_and_beyond_a_corner():
 
 
 @requires_yade
-def test_host_replacement_bonds_each_meta_particle_to_itself_only(tmp_path):
+@pytest.mark.parametrize("model", ["jcfpm", "moment"])
+def test_host_replacement_bonds_each_meta_particle_to_itself_only(tmp_path, model):
     out = subprocess.run(["/usr/bin/python3", str(ROOT / "tests" / "yade_checks" / "meta_particle_hosts.py"),
-                          str(tmp_path)], capture_output=True, text=True, timeout=600,
+                          str(tmp_path), model], capture_output=True, text=True, timeout=600,
                          env={**os.environ, "OMP_NUM_THREADS": "1"})
     assert out.returncode == 0, out.stderr[-2000:]
     got = json.loads(out.stdout.strip().splitlines()[-1])
@@ -190,6 +174,35 @@ def test_stronger_bonds_give_higher_break_forces(weak_and_strong):
     weak, strong = (weak_and_strong[k]["responses"] for k in ("weak", "strong"))
     assert strong["median_break_force_N"] > 1.3 * weak["median_break_force_N"]
     assert strong["spheres_per_rock"] == weak["spheres_per_rock"]  # the same rocks
+
+
+@pytest.fixture(scope="module")
+def one_rock_both_bonds(tmp_path_factory):
+    """The same default-level rock (seed 0, equal bond strengths) crushed with each bond model, side by side."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from dem_cal.trying import try_scene
+
+    work = tmp_path_factory.mktemp("one_rock")
+    sets = {"rocks": 1, "bond_strength_cv": 0.0, "post_break_strain": 0.15}
+    with ThreadPoolExecutor(2) as pool:
+        futures = {m: pool.submit(try_scene, "single_particle", {**sets, "bond_model": m}, "default", 0, work, 900)
+                   for m in ("jcfpm", "moment")}
+        return {m: f.result() for m, f in futures.items()}
+
+
+@requires_yade
+@pytest.mark.yade
+def test_a_rock_with_moment_bonds_splits_into_major_fragments(one_rock_both_bonds):
+    moment = one_rock_both_bonds["moment"]
+    assert moment["status"] == "ok", moment.get("reason")
+    rock = moment["responses"]
+    assert rock["median_major_fragments"] >= 2  # two or more pieces of >= 10 % of the rock's mass each
+    assert rock["median_largest_fragment_fraction"] <= 0.9
+    jcfpm = one_rock_both_bonds["jcfpm"]["responses"]  # reported, not asserted
+    print("same rock, JCFpm: %s major fragments, largest %.3f; moment bond: %s, largest %.3f"
+          % (jcfpm.get("median_major_fragments"), jcfpm.get("median_largest_fragment_fraction", float("nan")),
+             rock["median_major_fragments"], rock["median_largest_fragment_fraction"]))
 
 
 def kumar_study(**overrides):

@@ -9,11 +9,15 @@ machine-readable copy with units, defaults and allowed ranges):
   particles have mean radius ``particle_radius_m`` with a uniform spread of
   +-``radius_spread`` (relative), densely packed by YADE's ``randomDensePack``
   and cached per geometry and seed.
-* Bonds: ``JCFpmMat`` with the JCFpm law (bonds are stress-free at creation,
-  strengths are stresses on pi*min(R1,R2)^2).  Every pair closer than
+* Bonds: ``bond_model`` (bonds.py): ``jcfpm`` (no moments) or ``moment`` (a
+  parallel-bond-style bond of radius ``bond_radius_ratio`` x min(R1, R2)
+  carrying bending and twisting moments); stress-free at creation, strengths
+  are stresses on the bond section.  Every pair closer than
   ``interaction_range`` times the sum of radii is bonded in the first step;
-  then the range drops to 1 and no new bond forms.  ``bond_weibull_shape`` > 0
-  spreads the bond cross-sections (YADE's built-in Weibull).
+  then the range drops to 1 and no new bond forms.  Each bond's strengths are
+  scaled by one factor from ``bond_strength_distribution`` (mean 1,
+  coefficient of variation ``bond_strength_cv``).  A broken bond leaves a
+  Hertz-Mindlin contact (``poisson_ratio``, ``restitution``).
 * Loading: the top and bottom particle layers (``grip_layers`` mean diameters)
   are grips moved kinematically: the bottom one is fixed, the top one moves
   down at ``loading_rate_m_s`` after a linear ramp over ``ramp_steps`` steps.
@@ -27,7 +31,12 @@ Responses: peak force F (N); tensile strength 2F/(pi D t) (Pa); stiffness k
 ``fit_window_low`` and ``fit_window_high`` of the peak on the loading branch;
 apparent Young's modulus from the transverse diameter expansion (see
 ``apparent_young_modulus``); broken-bond fraction; particle and bond counts;
-simulated and wall time.  Series ``force_displacement``.
+simulated and wall time.  Crack checks (a valid test splits the disc along
+the loaded diameter, from its centre): the share of broken bonds within
+|x| < D/6 of the loaded diameter, the same for the first 10 % of the breaks
+and their median distance from the centre over R, and the fragments the disc
+ends in (connected by intact bonds; major: >= 10 % of its mass).  Series
+``force_displacement`` and ``bond_breaks`` (time and place of every break).
 """
 import math
 import os
@@ -40,14 +49,15 @@ from scene_kit import O, SceneFailure  # noqa: E402
 
 import numpy as np  # noqa: E402
 from yade import pack, utils  # noqa: E402
-from yade.wrapper import (  # noqa: E402
-    Bo1_Sphere_Aabb, ForceResetter, Ig2_Sphere_Sphere_ScGeom, InsertionSortCollider,
-    InteractionLoop, Ip2_JCFpmMat_JCFpmMat_JCFpmPhys, JCFpmMat,
-    Law2_ScGeom_JCFpmPhys_JointedCohesiveFrictionalPM, NewtonIntegrator,
-)
+from yade.wrapper import ForceResetter, FrictMat, InsertionSortCollider, InteractionLoop, NewtonIntegrator  # noqa: E402
+
+import bonds  # noqa: E402
+import meta_particles  # noqa: E402
 
 CHUNK_STEPS = 50          # steps between force samples and controller updates
 HEALTH_EVERY_CHUNKS = 6   # health check every 300 steps
+FIRST_BREAKS = 0.1        # the share of the breaks, earliest first, that show where the failure started
+MAJOR_FRAGMENT = 0.1      # a fragment of at least this share of the disc's mass
 
 def packing_cell_spheres(disc_volume_m3, particle_radius_m):
     """Spheres in the periodic cell that is packed once and repeated over the disc.
@@ -81,6 +91,28 @@ def _linear_slope(x, y, lo, hi):
     return float(np.polyfit(x[sel], y[sel], 1)[0])
 
 
+def crack_checks(events, radius):
+    """Where the bonds broke (x: across the loaded diameter, z: along it) and where the failure started."""
+    if not events:
+        return {"crack_band_share": float("nan"), "first_breaks_band_share": float("nan"),
+                "first_breaks_centre_distance_ratio": float("nan")}
+    x = np.array([e[1] for e in events])
+    z = np.array([e[3] for e in events])
+    band = np.abs(x) < radius / 3.0  # |x| < D/6
+    first = slice(0, max(1, int(round(FIRST_BREAKS * len(events)))))
+    return {"crack_band_share": float(band.mean()), "first_breaks_band_share": float(band[first].mean()),
+            "first_breaks_centre_distance_ratio": float(np.median(np.hypot(x[first], z[first])) / radius)}
+
+
+def disc_fragments(bonder, spheres):
+    """(major fragments, largest fragment's mass share) of the disc, from its intact-bond graph."""
+    index = {b.id: k for k, b in enumerate(spheres)}
+    labels = meta_particles.components(len(spheres), [(index[a], index[b]) for a, b in bonder.intact()])
+    masses = np.bincount(labels, weights=[b.state.mass for b in spheres])
+    share = masses / masses.sum()
+    return int(np.sum(share >= MAJOR_FRAGMENT)), float(share.max())
+
+
 def build_disc(ctx):
     p = ctx.params
     radius = p["diameter_m"] / 2.0
@@ -99,17 +131,18 @@ def build_disc(ctx):
 
     with ctx.timer("packing_s"):
         sp, cached = scene_kit.cached_pack(key, build)
-    mat = O.materials.append(JCFpmMat(
-        type=1, young=p["young_modulus_Pa"], poisson=p["stiffness_ratio"],
-        frictionAngle=p["friction_angle_rad"], density=p["density_kg_m3"],
-        tensileStrength=p["bond_tensile_strength_Pa"], cohesion=p["bond_shear_strength_Pa"]))
-    sp.toSimulation(material=mat)
-    return radius, half_t, z_flat, cached
+    contact = O.materials.append(FrictMat(young=p["young_modulus_Pa"], poisson=p["poisson_ratio"],
+                                          frictionAngle=p["friction_angle_rad"], density=p["density_kg_m3"]))
+    bonder = bonds.Bonder(p["bond_model"], contact, p["young_modulus_Pa"], p["stiffness_ratio"],
+                          p["friction_angle_rad"], p["density_kg_m3"], p["bond_tensile_strength_Pa"],
+                          p["bond_shear_strength_Pa"], p["interaction_range"], p["bond_radius_ratio"])
+    sp.toSimulation(material=bonder.bonding_material())
+    return radius, half_t, z_flat, cached, bonder
 
 
 def simulate(ctx):
     p = ctx.params
-    radius, half_t, z_flat, cached = build_disc(ctx)
+    radius, half_t, z_flat, cached, bonder = build_disc(ctx)
     spheres = [b for b in O.bodies]
     if len(spheres) < 20:
         raise SceneFailure("bad_params", "only %d particles fit the disc: lower particle_radius_m" % len(spheres))
@@ -128,25 +161,18 @@ def simulate(ctx):
         O.bodies[i].state.vel = (0, 0, 0)
         O.bodies[i].state.angVel = (0, 0, 0)
 
-    rng_factor = p["interaction_range"]
-    ip2 = Ip2_JCFpmMat_JCFpmMat_JCFpmPhys(cohesiveTresholdIteration=1)
-    if p["bond_weibull_shape"] > 0:
-        ip2.xSectionWeibullShapeParameter = p["bond_weibull_shape"]
-    aabb = Bo1_Sphere_Aabb(aabbEnlargeFactor=rng_factor)
-    ig2 = Ig2_Sphere_Sphere_ScGeom(interactionDetectionFactor=rng_factor)
-    law = Law2_ScGeom_JCFpmPhys_JointedCohesiveFrictionalPM()
+    hertz, hertz_law = bonds.hertz_mindlin(p["restitution"])
     O.engines = [
         ForceResetter(),
-        InsertionSortCollider([aabb]),
-        InteractionLoop([ig2], [ip2], [law]),
+        InsertionSortCollider([bonder.aabb]),
+        InteractionLoop([bonder.ig2], bonder.ip2s + [hertz], bonder.laws + [hertz_law]),
+        bonder.engine(),
         NewtonIntegrator(damping=p["damping"]),
     ]
     O.dt = p["timestep_safety"] * utils.PWaveTimeStep()
     # bonding step: every pair within the interaction range becomes a bond
-    O.step()
-    aabb.aabbEnlargeFactor = 1.0
-    ig2.interactionDetectionFactor = 1.0
-    n_bonds = sum(1 for i in O.interactions if i.isReal and i.phys.isCohesive)
+    n_bonds = len(bonder.bond([[b.id for b in spheres]], p["bond_strength_distribution"], p["bond_strength_cv"],
+                              np.random.default_rng(ctx.seed)))
     if n_bonds == 0:
         raise SceneFailure("bad_params", "no bond formed: raise interaction_range")
 
@@ -197,7 +223,10 @@ def simulate(ctx):
     ctx.add_series("force_displacement",
                    ["time_s", "platen_displacement_m", "force_N", "transverse_expansion_m"],
                    list(zip(time_s, disp, force, expansion)))
-    broken = int(law.nbTensCracks + law.nbShearCracks)
+    major, largest = disc_fragments(bonder, spheres)  # checks the bonds first
+    broken = bonder.tension_breaks + bonder.shear_breaks
+    ctx.add_series("bond_breaks", ["time_s", "x_m", "y_m", "z_m", "tension"],
+                   [(t, x, y, z, float(mode == "tension")) for t, x, y, z, mode in bonder.events])
     i_peak = int(np.argmax(force))
     lo, hi = p["fit_window_low"] * peak, p["fit_window_high"] * peak
     k = _linear_slope(disp[: i_peak + 1], force[: i_peak + 1], lo, hi)
@@ -208,8 +237,11 @@ def simulate(ctx):
         "stiffness_N_m": k,
         "apparent_young_modulus_Pa": apparent_young_modulus(k_exp, p["thickness_m"], p["assumed_poisson_ratio"]),
         "broken_bond_fraction": broken / float(n_bonds),
-        "tensile_bond_breaks": int(law.nbTensCracks),
-        "shear_bond_breaks": int(law.nbShearCracks),
+        "tensile_bond_breaks": bonder.tension_breaks,
+        "shear_bond_breaks": bonder.shear_breaks,
+        **crack_checks(bonder.events, radius),
+        "major_fragments": major,
+        "largest_fragment_fraction": largest,
         "displacement_at_peak_m": disp[i_peak],
         "particle_count": len(spheres),
         "bond_count": n_bonds,

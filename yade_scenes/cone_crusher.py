@@ -21,7 +21,7 @@ sector of ``sector_angle_rad`` centred on the x axis between two low-friction si
   leaves room (a dense first fill).  Then rocks are fed at ``feed_rate_kg_s`` into the top layer of
   the hopper wherever it has room: above the crusher's capacity the hopper holds a standing bed
   (choke feed) that waits above the chamber.  Rocks become bonded meta-particles
-  (meta_particles.replace_hosts, JCFpm inside) ``at_time`` (every rock in the scene at
+  (meta_particles.replace_hosts, with the ``bond_model`` of bonds.py) ``at_time`` (every rock in the scene at
   ``replace_time_s`` and every rock fed later, the method's practice) or by ``position`` (a
   rock when its centre first drops below ``damage_level_m``, so rocks above stay cheap clumps).
 - **Discharge**: pieces (clumps, or the fragments of a meta-particle: the components of its
@@ -40,6 +40,7 @@ import sys
 import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(sys.argv[0])))
+import bonds  # noqa: E402
 import clump_templates  # noqa: E402
 import crusher_chamber as cc  # noqa: E402
 import meta_particles  # noqa: E402
@@ -261,13 +262,13 @@ def in_sector(c, r, k, z_lo, z_hi, inner, outer, margin):
     return (cc.distance_to_polyline(here, inner)[0] > r + margin and cc.distance_to_polyline(here, outer)[0] > r)
 
 
-def pieces_of(feed, key, bonds):
+def pieces_of(feed, key, intact):
     """The rock's pieces: one for a clump, the intact-bond components for a meta-particle (index lists)."""
     _, members = feed.rocks[key]
     if key not in feed.meta_bonds:
         return [list(members)]
     index = {b: n for n, b in enumerate(members)}
-    edges = [(index[a], index[b]) for a, b in bonds if a in index and b in index]
+    edges = [(index[a], index[b]) for a, b in intact if a in index and b in index]
     labels = meta_particles.components(len(members), edges)
     return [[members[n] for n in np.flatnonzero(labels == lab)] for lab in np.unique(labels)]
 
@@ -308,17 +309,11 @@ def sphere_state(ids):
     return c, r, m
 
 
-def intact_bond_set():
-    return {(min(i.id1, i.id2), max(i.id1, i.id2)) for i in O.interactions
-            if i.isReal and getattr(i.phys, "isCohesive", False)}
-
-
 def simulate(ctx):
     import __main__
-    from yade.wrapper import (Bo1_Facet_Aabb, Bo1_Sphere_Aabb, ForceResetter, FrictMat, Ig2_Facet_Sphere_ScGeom,
-                              Ig2_Sphere_Sphere_ScGeom, InsertionSortCollider, InteractionLoop,
-                              Ip2_FrictMat_FrictMat_MindlinPhys, Ip2_JCFpmMat_JCFpmMat_JCFpmPhys,
-                              Law2_ScGeom_JCFpmPhys_JointedCohesiveFrictionalPM, Law2_ScGeom_MindlinPhys_Mindlin,
+    from yade.wrapper import (Bo1_Facet_Aabb, ForceResetter, FrictMat, Ig2_Facet_Sphere_ScGeom,
+                              InsertionSortCollider, InteractionLoop, Ip2_FrictMat_FrictMat_MindlinPhys,
+                              Law2_ScGeom_MindlinPhys_Mindlin,
                               MatchMaker, NewtonIntegrator, PyRunner)
 
     p = ctx.params
@@ -339,10 +334,8 @@ def simulate(ctx):
     side = O.materials.append(FrictMat(young=E, poisson=nu, density=7800.0, frictionAngle=mu(p["side_wall_friction"])))
     e = p["restitution"]
     mindlin = Ip2_FrictMat_FrictMat_MindlinPhys(en=MatchMaker(algo="val", val=e), es=MatchMaker(algo="val", val=e))
-    ig2, aabb, jcf = Ig2_Sphere_Sphere_ScGeom(), Bo1_Sphere_Aabb(), Ip2_JCFpmMat_JCFpmMat_JCFpmPhys()
-    bonder = meta_particles.Bonder(jcf, ig2, aabb, E, p["stiffness_ratio"], mu(p["friction_pp"]), p["density_kg_m3"],
-                                   strength, p["bond_shear_ratio"] * strength,
-                                   p["interaction_range"])
+    bonder = bonds.Bonder(p["bond_model"], rock, E, p["stiffness_ratio"], mu(p["friction_pp"]), p["density_kg_m3"],
+                          strength, p["bond_shear_ratio"] * strength, p["interaction_range"], p["bond_radius_ratio"])
     feed = rock_feed.Feed(p, template, O.materials[rock], rng, (cell, bonder), one_by_one=True)
     with ctx.timer("build_s"):
         mantle_id, members = build_chamber(k, p, O.materials[liner], O.materials[side])
@@ -351,10 +344,12 @@ def simulate(ctx):
     r_min = min(float(np.min(cell[1])), float(np.min(template["radii"])) * p["size_m"] * (1 - p["size_spread"]))
     O.engines = [
         ForceResetter(),
-        InsertionSortCollider([aabb, Bo1_Facet_Aabb()], verletDist=0.2 * r_min, avoidSelfInteractionMask=LINERS_APART),
-        InteractionLoop([ig2, Ig2_Facet_Sphere_ScGeom()], [jcf, mindlin],
-                        [Law2_ScGeom_JCFpmPhys_JointedCohesiveFrictionalPM(), Law2_ScGeom_MindlinPhys_Mindlin()]),
+        InsertionSortCollider([bonder.aabb, Bo1_Facet_Aabb()], verletDist=0.2 * r_min,
+                              avoidSelfInteractionMask=LINERS_APART),
+        InteractionLoop([bonder.ig2, Ig2_Facet_Sphere_ScGeom()], bonder.ip2s + [mindlin],
+                        bonder.laws + [Law2_ScGeom_MindlinPhys_Mindlin()]),
         PyRunner(command="cone_mantle_control()", iterPeriod=EVERY, initRun=True),
+        bonder.engine(),
         NewtonIntegrator(damping=0.0, gravity=(0, 0, -9.81)),
     ]
     O.dt = p["timestep_safety"] * r_min * math.sqrt(p["density_kg_m3"] / E)
@@ -404,9 +399,7 @@ def simulate(ctx):
     z_out = p["discharge_level_m"]
     entered, replaced_at, residence = {}, set(), []
     discharged_mass, product = 0.0, []
-    bonds_prev = intact_bond_set()
     bonds_made = 0
-    break_z = []
     rows, kin_rows = [], []
     owed = 0.0
     lost_mass = 0.0
@@ -435,24 +428,20 @@ def simulate(ctx):
                         entered[new] = entered.pop(old)
                     replaced_at.add(new)
                 bonds_made += sum(feed.meta_bonds[n][1] for n in renamed.values())
-                bonds_prev |= intact_bond_set()
                 keys, pos, speed = feed.positions()
-            bonds = intact_bond_set()
-            for a, b in bonds_prev - bonds:  # broken this sample (or its spheres left): where it broke
-                if O.bodies[a] is not None and O.bodies[b] is not None:  # not a discharged piece's
-                    break_z.append((O.time, 0.5 * (O.bodies[a].state.pos[2] + O.bodies[b].state.pos[2])))
-            bonds_prev = bonds
             # entry into the chamber and discharge of pieces
             for key, c in zip(keys, pos):
                 if c[2] < z_top and key not in entered:
                     entered[key] = O.time
+            intact = None  # the intact bonds, read once a piece may be discharged
             for key, c in zip(keys, pos):
                 _, ms = feed.rocks[key]
                 lowest = min(O.bodies[j].state.pos[2] for j in ms) if key in feed.meta_bonds else c[2]
                 if lowest >= z_out:
                     continue
                 left = []
-                for piece in pieces_of(feed, key, bonds):
+                intact = bonder.intact() if intact is None else intact
+                for piece in pieces_of(feed, key, intact):
                     centres, radii, masses = sphere_state(piece)
                     if centres[:, 2].mean() >= z_out and key in feed.meta_bonds:
                         left += piece
@@ -495,8 +484,8 @@ def simulate(ctx):
             spheres = sum(len(v[1]) for v in feed.rocks.values())
             max_spheres = max(max_spheres, spheres)
             psi = k.close_azimuth(O.time)
-            rows.append((O.time, discharged_mass / k.share, feed.fed_mass / k.share, in_chamber / k.share, len(bonds),
-                         len(break_z), means[0] / k.share, means[1] / k.share, means[2] / k.share, -means[3] / k.share,
+            rows.append((O.time, discharged_mass / k.share, feed.fed_mass / k.share, in_chamber / k.share, len(bonder.bonds),
+                         len(bonder.events), means[0] / k.share, means[1] / k.share, means[2] / k.share, -means[3] / k.share,
                          control.spin, math.remainder(psi, 2 * math.pi), spheres, float(full), means[4] / k.share))
             a_now, a_want = control.axis_now(), k.axis(psi)
             kin_rows.append((O.time, float(np.arccos(np.clip(a_now @ a_want, -1, 1))), float(np.arccos(np.clip(a_now[2], -1, 1))),
@@ -504,15 +493,16 @@ def simulate(ctx):
             if O.iter % 500 < sample_steps:
                 scene_kit.check_health(health_box[0], health_box[1], p["max_speed_m_s"])
     moving_s = time.perf_counter() - moving_since if moving_since else 0.0
+    bonder.check()
+    break_z = [(t, z) for t, _, _, z, _ in bonder.events]  # when and at which height each bond broke
     out = respond(ctx, p, k, np.array(rows), np.array(kin_rows), product, residence, break_z, bonds_made, feed,
                   max_spheres, len(replaced_at))
     out["responses"]["lost_mass_fraction"] = lost_mass / feed.fed_mass if feed.fed_mass else 0.0
     out["diagnostics"]["leaked_spheres"] = leaks
     out["diagnostics"]["stepping_after_mantle_start_s"] = moving_s
     # what YADE was given after modulus_reduction: the rock's contact modulus and the bonds' strength
-    bonding = [m for m in O.materials if m.__class__.__name__ == "JCFpmMat" and m.type > 0]
     out["diagnostics"]["rock_young_modulus_Pa"] = O.materials[rock].young
-    out["diagnostics"]["bond_tensile_strength_Pa"] = bonding[0].tensileStrength if bonding else None
+    out["diagnostics"]["bond_tensile_strength_Pa"] = bonder.strengths[0]
     out["diagnostics"]["first_leaks"] = leak_log
     return out
 

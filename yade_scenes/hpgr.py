@@ -44,6 +44,7 @@ import os
 import sys
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(sys.argv[0])))
+import bonds  # noqa: E402
 import clump_templates  # noqa: E402
 import hpgr_machine  # noqa: E402
 import meta_particles  # noqa: E402
@@ -263,7 +264,6 @@ def simulate(ctx):
     from yade.wrapper import (Bo1_Facet_Aabb, Bo1_Sphere_Aabb, Bo1_Wall_Aabb, ForceResetter, FrictMat,
                               Ig2_Facet_Sphere_ScGeom, Ig2_Sphere_Sphere_ScGeom, Ig2_Wall_Sphere_ScGeom,
                               InsertionSortCollider, InteractionLoop, Ip2_FrictMat_FrictMat_MindlinPhys,
-                              Ip2_JCFpmMat_JCFpmMat_JCFpmPhys, Law2_ScGeom_JCFpmPhys_JointedCohesiveFrictionalPM,
                               Law2_ScGeom_MindlinPhys_Mindlin, MatchMaker, NewtonIntegrator, PyRunner)
 
     p = ctx.params
@@ -305,13 +305,15 @@ def simulate(ctx):
         law2s.insert(0, Law2_ScGeom_MindlinPhysCDM_HertzMindlinCDM())
     meta = None
     r_min = r_member
+    engines = []
     if cell is not None:
-        jcf = Ip2_JCFpmMat_JCFpmMat_JCFpmPhys()
-        ip2s.insert(0, jcf)
-        law2s.insert(0, Law2_ScGeom_JCFpmPhys_JointedCohesiveFrictionalPM())
-        bonder = meta_particles.Bonder(jcf, ig2, aabb, p["young_modulus_Pa"], p["stiffness_ratio"], mu(p["friction_pp"]),
-                                       p["density_kg_m3"], p["bond_tensile_strength_Pa"],
-                                       p["bond_shear_ratio"] * p["bond_tensile_strength_Pa"], p["interaction_range"])
+        bonder = bonds.Bonder(p["bond_model"], rock, p["young_modulus_Pa"], p["stiffness_ratio"], mu(p["friction_pp"]),
+                              p["density_kg_m3"], p["bond_tensile_strength_Pa"],
+                              p["bond_shear_ratio"] * p["bond_tensile_strength_Pa"], p["interaction_range"],
+                              p["bond_radius_ratio"])
+        ig2, aabb = bonder.ig2, bonder.aabb
+        ip2s[:0], law2s[:0] = bonder.ip2s, bonder.laws
+        engines.append(bonder.engine())
         meta = (cell, bonder)
         r_min = min(r_min, float(np.min(cell[1])))
 
@@ -328,6 +330,7 @@ def simulate(ctx):
         InsertionSortCollider([aabb, Bo1_Facet_Aabb(), Bo1_Wall_Aabb()], verletDist=0.2 * r_min),
         InteractionLoop([ig2, Ig2_Facet_Sphere_ScGeom(), Ig2_Wall_Sphere_ScGeom()], ip2s, law2s),
         PyRunner(command="hpgr_roll_control()", iterPeriod=1),
+        *engines,
         NewtonIntegrator(damping=0.0, gravity=(0, 0, -9.81)),  # no numerical damping in a flow (YADE_NOTES)
     ]
     O.dt = p["timestep_safety"] * r_min * math.sqrt(p["density_kg_m3"] / p["young_modulus_Pa"])
@@ -384,7 +387,7 @@ def simulate(ctx):
                     if i in feed.meta_bonds:
                         cluster, made = feed.meta_bonds[i]
                         passed_bonds[0] += made
-                        passed_bonds[1] += len(meta_particles.intact_bonds(cluster))
+                        passed_bonds[1] += len(meta[1].intact(cluster))
                 else:
                     bypass_mass += mass
             for k in np.flatnonzero(pos[:, 2] < z_erase) if len(pos) else []:

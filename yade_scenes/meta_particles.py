@@ -12,14 +12,10 @@ here, with one recipe (documented in the README, "Meta-particles"):
    or the union of a host clump's spheres (``union_depth``); the solid
    fraction reached is reported.  A host replaced in a bed (``replace_hosts``)
    has its protruding spheres trimmed to the free room (``Room``).
-3. ``Bonder``: the spheres of each new meta-particle get their own JCFpm
-   material ``type`` for one bonding step with an enlarged interaction range.
-   JCFpm bonds only pairs of equal type, so bonds join spheres of one
-   meta-particle and never two rocks or a rock and a wall (type 0, no
-   strength).  Then every sphere is switched to an inert material (zero
-   strength): nothing bonds later, when fragments touch.  Bond strengths are
-   equal, or each bond's tensile and shear strength is scaled by one factor
-   from a Weibull or normal distribution of mean 1 (seeded numpy generator).
+3. ``bonds.Bonder`` bonds the spheres of each new meta-particle to each
+   other only, with the scene's bond model (JCFpm or the moment bond), in one
+   bonding step; after it every sphere takes the scene's Hertz-Mindlin contact
+   material, so fragments that touch later never bond.
 4. ``fragments``: the connected components of the intact-bond graph, each
    with mass, equivalent sphere diameter and sieve size; ``passing`` gives
    the cumulative size distribution by mass.
@@ -33,11 +29,9 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
-from scipy.special import gamma
 
 import clump_templates
 
-DISTRIBUTIONS = ("equal", "weibull", "normal")
 MIN_TRIM = 0.5  # a protruding sphere trimmed below this share of its radius is left out
 
 
@@ -194,97 +188,6 @@ def solid_fraction(radii, volume_m3):
     return float(np.sum(4.0 / 3.0 * math.pi * np.asarray(radii) ** 3) / volume_m3)
 
 
-def weibull_modulus_for_cv(cv):
-    """Weibull shape m whose distribution has coefficient of variation ``cv`` (bisection on ln m)."""
-    def cv_of(m):
-        g1, g2 = gamma(1 + 1 / m), gamma(1 + 2 / m)
-        return math.sqrt(g2 / g1 ** 2 - 1)
-
-    lo, hi = math.log(0.2), math.log(200.0)
-    for _ in range(80):
-        mid = 0.5 * (lo + hi)
-        if cv_of(math.exp(mid)) > cv:
-            lo = mid
-        else:
-            hi = mid
-    return math.exp(0.5 * (lo + hi))
-
-
-def strength_factors(n, distribution, cv, rng):
-    """Per-bond strength multipliers of mean 1: equal, Weibull or normal (truncated at 0.05) with the given cv."""
-    if distribution not in DISTRIBUTIONS:
-        raise ValueError("bond strength distribution must be one of %s, got %r" % (DISTRIBUTIONS, distribution))
-    if distribution == "equal" or cv <= 0:
-        return np.ones(n)
-    if distribution == "weibull":
-        m = weibull_modulus_for_cv(cv)
-        return rng.weibull(m, n) / gamma(1 + 1 / m)
-    return np.maximum(rng.normal(1.0, cv, n), 0.05)
-
-
-class Bonder:
-    """Bonds newly inserted meta-particles, each to itself only (JCFpm law).
-
-    ``ip2``, ``ig2`` and ``aabb`` are the scene's JCFpm Ip2, sphere-sphere Ig2
-    and sphere bounding-box functors; their ranges are enlarged for the one
-    bonding step and restored after it.
-    """
-
-    def __init__(self, ip2, ig2, aabb, young, stiffness_ratio, friction_angle, density,
-                 tensile_strength, cohesion, interaction_range):
-        from yade.wrapper import JCFpmMat
-        import scene_kit
-
-        self.O = scene_kit.O
-        self.ip2, self.ig2, self.aabb = ip2, ig2, aabb
-        self.range = interaction_range
-        self.props = dict(young=young, poisson=stiffness_ratio, frictionAngle=friction_angle, density=density)
-        self.strengths = dict(tensileStrength=tensile_strength, cohesion=cohesion)
-        self._mat = JCFpmMat
-        self.inert = self.O.materials.append(JCFpmMat(type=0, tensileStrength=0.0, cohesion=0.0, **self.props))
-        self.next_type = 1
-        ip2.cohesiveTresholdIteration = 0  # no bond until bond() opens a one-step window (negative = always)
-
-    def bonding_material(self):
-        """A material of a fresh type: give it to the spheres of one new meta-particle."""
-        mat = self.O.materials.append(self._mat(type=self.next_type, **self.strengths, **self.props))
-        self.next_type += 1
-        return mat
-
-    def bond(self, clusters, distribution="equal", cv=0.0, rng=None):
-        """One bonding step for ``clusters`` (lists of body ids); returns the bonds made as (id1, id2) pairs.
-
-        Raises RuntimeError if a bond joined two clusters (it cannot, by the types; checked anyway).
-        """
-        O = self.O
-        owner = {i: k for k, ids in enumerate(clusters) for i in ids}
-        self.ip2.cohesiveTresholdIteration = O.iter + 1
-        self.aabb.aabbEnlargeFactor = self.range
-        self.ig2.interactionDetectionFactor = self.range
-        O.step()
-        self.aabb.aabbEnlargeFactor = 1.0
-        self.ig2.interactionDetectionFactor = 1.0
-        self.ip2.cohesiveTresholdIteration = 0
-        inert = O.materials[self.inert]
-        for i in owner:
-            O.bodies[i].material = inert
-        found = {}
-        for i in owner:  # only the new bodies' interactions: the scene may hold many more
-            for inter in O.interactions.withBody(i):
-                if inter.isReal and getattr(inter.phys, "isCohesive", False):  # other laws (Mindlin) have none
-                    a, b = inter.id1, inter.id2
-                    if owner.get(a, -1) != owner.get(b, -2):
-                        raise RuntimeError("bond %d-%d joins two meta-particles" % (a, b))
-                    found[(min(a, b), max(a, b))] = inter
-        bonds = [(a, b, inter) for (a, b), inter in found.items()]
-        bonds.sort(key=lambda t: t[:2])
-        factors = strength_factors(len(bonds), distribution, cv, rng or np.random.default_rng(0))
-        for (_, _, inter), f in zip(bonds, factors):
-            inter.phys.FnMax *= f
-            inter.phys.FsMax *= f
-        return [(a, b) for a, b, _ in bonds]
-
-
 def add_spheres(centres, radii, material, mass_kg, velocity=(0, 0, 0), angular_velocity=(0, 0, 0), centre=None,
                 mass_radii=None):
     """Append fraction spheres whose masses sum to ``mass_kg`` (shared in proportion to volume); their ids.
@@ -438,16 +341,6 @@ def replace_hosts(host_ids, cell, bonder, rng, distribution="equal", cv=0.0, pro
         clusters.append(ids)
     bonder.bond(clusters, distribution, cv, rng)
     return clusters
-
-
-def intact_bonds(ids):
-    """(id1, id2) of the unbroken bonds between the given bodies."""
-    import scene_kit
-
-    O = scene_kit.O
-    wanted = set(ids)
-    return [(i.id1, i.id2) for i in O.interactions
-            if i.isReal and getattr(i.phys, "isCohesive", False) and i.id1 in wanted and i.id2 in wanted]
 
 
 def components(n, edges):

@@ -45,7 +45,7 @@ def random_positions(inside, lo, hi, radii, rng, tries=40, obstacles=None):
 class Feed:
     """Rocks of the template with sizes uniform in ``size_m`` (1 +- ``size_spread``), placed at random.
 
-    ``meta`` = (periodic cell, meta_particles.Bonder) lets rocks become meta-particles; the bond
+    ``meta`` = (periodic cell, bonds.Bonder) lets rocks become meta-particles; the bond
     parameters come from ``p`` (``bond_strength_distribution``, ``bond_strength_cv``,
     ``surface_protrusion``).  ``one_by_one``: each rock is bonded in its own step, and a rock too
     small to hold one fraction sphere stays a clump (remembered in ``too_small``, not tried again);
@@ -132,7 +132,7 @@ class Feed:
             radii = [self.O.bodies[j].shape.radius for j in cluster]
             self.solid_fractions.append(meta_particles.solid_fraction(radii, mass / p["density_kg_m3"]))
             self.rocks[cluster[0]] = (mass, cluster)
-            self.meta_bonds[cluster[0]] = (cluster, len(meta_particles.intact_bonds(cluster)))
+            self.meta_bonds[cluster[0]] = (cluster, len(bonder.intact(cluster)))
             renamed[host] = cluster[0]
         return renamed
 

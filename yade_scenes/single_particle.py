@@ -53,16 +53,18 @@ import numpy as np  # noqa: E402
 from scipy.spatial import ConvexHull  # noqa: E402
 from yade import utils  # noqa: E402
 from yade.wrapper import (  # noqa: E402
-    Bo1_Sphere_Aabb, Bo1_Wall_Aabb, ForceResetter, Ig2_Sphere_Sphere_ScGeom, Ig2_Wall_Sphere_ScGeom,
-    InsertionSortCollider, InteractionLoop, Ip2_JCFpmMat_JCFpmMat_JCFpmPhys, JCFpmMat,
-    Law2_ScGeom_JCFpmPhys_JointedCohesiveFrictionalPM, NewtonIntegrator,
+    Bo1_Wall_Aabb, ForceResetter, FrictMat, Ig2_Wall_Sphere_ScGeom, InsertionSortCollider, InteractionLoop,
+    NewtonIntegrator,
 )
 
+import bonds  # noqa: E402
 import clump_templates  # noqa: E402
 import meta_particles  # noqa: E402
 
 CHUNK_STEPS = 50
 HEALTH_EVERY_CHUNKS = 6
+FRAGMENTS_EVERY_CHUNKS = 4  # the fragments are counted every 200 steps once bonds break
+SPLIT_MAX_BROKEN = 0.2  # a rock "splits" when two major fragments appear before this share of its bonds broke
 SIEVES_RELATIVE = (0.05, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.2)  # x size_m
 
 
@@ -131,37 +133,67 @@ def build_rock(ctx, cell, k, rng):
     centres[:, 2] -= (centres[:, 2] - radii).min()  # resting on the bottom platen
     height = float((centres[:, 2] + radii).max())
 
-    ip2 = Ip2_JCFpmMat_JCFpmMat_JCFpmPhys()
-    ig2 = Ig2_Sphere_Sphere_ScGeom()
-    aabb = Bo1_Sphere_Aabb()
-    law = Law2_ScGeom_JCFpmPhys_JointedCohesiveFrictionalPM()
+    contact = O.materials.append(FrictMat(young=p["young_modulus_Pa"], poisson=p["poisson_ratio"],
+                                          frictionAngle=p["friction_angle_rad"], density=p["density_kg_m3"]))
+    platen = O.materials.append(FrictMat(young=p["young_modulus_Pa"], poisson=p["poisson_ratio"],
+                                         frictionAngle=p["platen_friction_angle_rad"], density=7800.0))
+    bonder = bonds.Bonder(p["bond_model"], contact, p["young_modulus_Pa"], p["stiffness_ratio"],
+                          p["friction_angle_rad"], p["density_kg_m3"], p["bond_tensile_strength_Pa"],
+                          p["bond_shear_ratio"] * p["bond_tensile_strength_Pa"], p["interaction_range"],
+                          p["bond_radius_ratio"])
+    hertz, hertz_law = bonds.hertz_mindlin(p["restitution"])
     O.engines = [
         ForceResetter(),
-        InsertionSortCollider([aabb, Bo1_Wall_Aabb()]),
-        InteractionLoop([ig2, Ig2_Wall_Sphere_ScGeom()], [ip2], [law]),
+        InsertionSortCollider([bonder.aabb, Bo1_Wall_Aabb()]),
+        InteractionLoop([bonder.ig2, Ig2_Wall_Sphere_ScGeom()], bonder.ip2s + [hertz], bonder.laws + [hertz_law]),
+        bonder.engine(),
         NewtonIntegrator(damping=p["damping"], gravity=(0, 0, 0)),
     ]
-    bonder = meta_particles.Bonder(ip2, ig2, aabb, p["young_modulus_Pa"], p["stiffness_ratio"],
-                                   p["friction_angle_rad"], p["density_kg_m3"], p["bond_tensile_strength_Pa"],
-                                   p["bond_shear_ratio"] * p["bond_tensile_strength_Pa"], p["interaction_range"])
-    platen = O.materials.append(JCFpmMat(type=0, young=p["young_modulus_Pa"], poisson=p["stiffness_ratio"],
-                                         frictionAngle=p["platen_friction_angle_rad"], density=7800.0))
     bottom = O.bodies.append(utils.wall(0.0, axis=2, sense=1, material=platen))
     top = O.bodies.append(utils.wall(height, axis=2, sense=-1, material=platen))
     mass = p["density_kg_m3"] * volume
     ids = meta_particles.add_spheres(centres, radii, bonder.bonding_material(), mass)
     rho_eff = mass / float(np.sum(4.0 / 3.0 * math.pi * radii ** 3))
     O.dt = p["timestep_safety"] * float(radii.min()) * math.sqrt(rho_eff / p["young_modulus_Pa"])
-    bonds = bonder.bond([ids], p["bond_strength_distribution"], p["bond_strength_cv"], rng)
-    if not bonds:
+    made = bonder.bond([ids], p["bond_strength_distribution"], p["bond_strength_cv"], rng)
+    if not made:
         raise SceneFailure("bad_params", "no bond formed inside the rock: raise interaction_range")
-    return {"ids": ids, "top": top, "bottom": bottom, "law": law, "bonds": len(bonds), "height": height,
+    return {"ids": ids, "top": top, "bottom": bottom, "bonder": bonder, "bonds": len(made), "height": height,
+            "sphere_masses": np.array([O.bodies[i].state.mass for i in ids]), "ejected": 0,
             "mass": mass, "volume": volume, "packing_density": meta_particles.solid_fraction(radii, volume)}
+
+
+def major_fragments(p, rock):
+    """Pieces (connected by intact bonds) holding at least ``major_fragment_fraction`` of the rock's mass."""
+    ids = rock["ids"]
+    index = {b: i for i, b in enumerate(ids)}
+    labels = meta_particles.components(len(ids), [(index[a], index[b]) for a, b in rock["bonder"].intact(ids)])
+    masses = np.bincount(labels, weights=rock["sphere_masses"])
+    return int(np.sum(masses >= p["major_fragment_fraction"] * rock["mass"]))
+
+
+def eject(rock, reach):
+    """Freeze the spheres thrown beyond ``reach`` (m) of the platens' axis or gap: out of the test, kept as pieces.
+
+    A split rock throws pieces at several m/s; frozen where they left, they
+    count in the fragments and never leave the domain.  Returns the largest
+    speed (m/s) of the spheres frozen now.
+    """
+    fastest = 0.0
+    for i in rock["ids"]:
+        st = O.bodies[i].state
+        if st.blockedDOFs != "xyzXYZ" and (max(abs(st.pos[0]), abs(st.pos[1])) > reach
+                                           or not -reach < st.pos[2] < rock["height"] + reach):
+            fastest = max(fastest, st.vel.norm())
+            st.blockedDOFs = "xyzXYZ"
+            st.vel, st.angVel = (0, 0, 0), (0, 0, 0)
+            rock["ejected"] += 1
+    return fastest
 
 
 def compress(p, rock):
     """Load one rock; returns its force-displacement record and break measures."""
-    top, bottom, law, height = rock["top"], rock["bottom"], rock["law"], rock["height"]
+    top, bottom, bonder, height = rock["top"], rock["bottom"], rock["bonder"], rock["height"]
     min_broken = max(1, int(math.ceil(p["break_min_bond_fraction"] * rock["bonds"])))
     limit = p["max_strain"] * height
     v_max = p["loading_rate_m_s"]
@@ -169,6 +201,7 @@ def compress(p, rock):
     box_lo, box_hi = (-margin, -margin, -margin), (margin, margin, margin)
     disp, force = [0.0], [0.0]
     running_max, first, stop, chunk = 0.0, None, None, 0
+    split, ejection_speed = None, 0.0
     step0 = O.iter
     seated = False
     while stop is None:
@@ -184,8 +217,12 @@ def compress(p, rock):
         disp.append(d)
         force.append(f)
         if chunk % HEALTH_EVERY_CHUNKS == 0:
+            ejection_speed = max(ejection_speed, eject(rock, 2.0 * height))
             scene_kit.check_health(box_lo, box_hi, 1e3 * v_max + 10.0)
-        broken = law.nbTensCracks + law.nbShearCracks
+        broken = bonder.tension_breaks + bonder.shear_breaks
+        if split is None and broken >= min_broken and chunk % FRAGMENTS_EVERY_CHUNKS == 0 \
+                and major_fragments(p, rock) >= 2:
+            split = broken / float(rock["bonds"])
         running_max = max(running_max, f)
         if first is None and broken >= min_broken and f < (1.0 - p["break_drop_fraction"]) * running_max:
             first = int(np.argmax(force))
@@ -196,7 +233,9 @@ def compress(p, rock):
             stop = "displacement_limit"
     disp, force = np.asarray(disp), np.asarray(force)
     out = {"disp": disp, "force": force, "broken": first is not None, "peak": running_max,
-           "tension_breaks": int(law.nbTensCracks), "shear_breaks": int(law.nbShearCracks)}
+           "tension_breaks": bonder.tension_breaks, "shear_breaks": bonder.shear_breaks,
+           "split_bond_fraction": float("nan") if split is None else split, "energy": float(np.trapz(force, disp)),
+           "ejection_speed": ejection_speed}
     if first is not None:
         out.update(break_force=float(force[first]), break_disp=float(disp[first]),
                    break_energy=float(np.trapz(force[: first + 1], disp[: first + 1])))
@@ -210,7 +249,7 @@ def rock_fragments(p, rock):
     centres = np.array([[b.state.pos[k] for k in range(3)] for b in bodies])
     radii = np.array([b.shape.radius for b in bodies])
     masses = np.array([b.state.mass for b in bodies])
-    edges = [(index[a], index[b]) for a, b in meta_particles.intact_bonds(ids)]
+    edges = [(index[a], index[b]) for a, b in rock["bonder"].intact(ids)]
     return meta_particles.fragments(centres, radii, masses, edges, p["density_kg_m3"]), len(edges)
 
 
@@ -230,6 +269,8 @@ def simulate(ctx):
         t_step += time.perf_counter() - t0
         pieces, intact = rock_fragments(p, rock)
         big = [f for f in pieces if f["spheres"] >= p["fragment_min_spheres"]]
+        major = [f for f in pieces if f["mass_kg"] >= p["major_fragment_fraction"] * rock["mass"]]
+        split = rec["split_bond_fraction"]
         pooled += [{**f, "rock": k} for f in pieces]
         curves += [(k, d, f) for d, f in zip(rec["disp"], rec["force"])]
         table.append({
@@ -240,6 +281,12 @@ def simulate(ctx):
             "packing_density": rock["packing_density"], "fragments": len(big),
             "largest_fragment_fraction": pieces[0]["mass_kg"] / rock["mass"] if pieces else float("nan"),
             "broken_bond_fraction": 1.0 - intact / float(rock["bonds"]),
+            "major_fragments": len(major), "split_bond_fraction": split,
+            "split": float(split < SPLIT_MAX_BROKEN),  # nan < x is False: a rock that never split
+            "t10": sum(f["mass_kg"] for f in pieces if f["sieve_m"] <= 0.1 * p["size_m"]) / rock["mass"],
+            "specific_energy_J_kg": rec["energy"] / rock["mass"],
+            "tension_breaks": rec["tension_breaks"], "shear_breaks": rec["shear_breaks"],
+            "ejected_spheres": rock["ejected"], "ejection_speed_m_s": rec["ejection_speed"],
         })
     ctx.timings["stepping_s"] = t_step
     columns = list(table[0])
@@ -274,6 +321,12 @@ def simulate(ctx):
         "median_break_energy_J": med("break_energy_J"),
         "median_fragments": med("fragments"),
         "median_largest_fragment_fraction": med("largest_fragment_fraction"),
+        "median_major_fragments": med("major_fragments"),
+        "split_rock_fraction": float(np.mean([r["split"] for r in table])),
+        "median_t10": med("t10"),
+        "median_specific_energy_J_kg": med("specific_energy_J_kg"),
+        "tensile_bond_breaks": float(sum(r["tension_breaks"] for r in table)),
+        "shear_bond_breaks": float(sum(r["shear_breaks"] for r in table)),
         "broken_bond_fraction": float(np.mean([r["broken_bond_fraction"] for r in table])),
         "product_p50_m": float(np.interp(0.5, psd, sieves)),
         **counts,

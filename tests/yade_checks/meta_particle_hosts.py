@@ -1,6 +1,6 @@
 """Replace settled host clumps and spheres by bonded meta-particles, in two rounds, and watch them under gravity.
 
-Usage: python3 meta_particle_hosts.py CACHE_DIR -> one JSON line (run by tests/test_meta_particles.py):
+Usage: python3 meta_particle_hosts.py CACHE_DIR [BOND_MODEL] -> one JSON line (run by tests/test_meta_particles.py):
   clusters: per meta-particle {round, host_mass, mass, host_pos, centroid (just after), spheres, bonds}
   foreign_bonds: bonds joining two meta-particles or a meta-particle and anything else
   wall_bonds: bonds touching the floor
@@ -19,14 +19,15 @@ import numpy as np
 
 os.environ["DEM_CAL_CACHE_DIR"] = sys.argv[1]
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "yade_scenes"))
+import bonds  # noqa: E402
 import clump_templates  # noqa: E402
 import meta_particles  # noqa: E402
 from scene_kit import O  # noqa: E402
 from yade import utils  # noqa: E402
 from yade.wrapper import (  # noqa: E402
-    Bo1_Sphere_Aabb, Bo1_Wall_Aabb, ForceResetter, Ig2_Sphere_Sphere_ScGeom, Ig2_Wall_Sphere_ScGeom,
-    InsertionSortCollider, InteractionLoop, Ip2_JCFpmMat_JCFpmMat_JCFpmPhys,
-    Law2_ScGeom_JCFpmPhys_JointedCohesiveFrictionalPM, NewtonIntegrator, Sphere,
+    Bo1_Wall_Aabb, ForceResetter, FrictMat, Ig2_Wall_Sphere_ScGeom, InsertionSortCollider, InteractionLoop,
+    Ip2_JCFpmMat_JCFpmMat_JCFpmPhys, JCFpmMat, Law2_ScGeom_JCFpmPhys_JointedCohesiveFrictionalPM, NewtonIntegrator,
+    Sphere,
 )
 
 size = 0.01
@@ -39,13 +40,20 @@ gap = np.linalg.norm(tc[:, None] - tc[None], axis=2) / touch - 1.0
 np.fill_diagonal(gap, np.inf)
 tile_overlap = float(-gap.min())
 O.reset()
-ip2, ig2, aabb = Ip2_JCFpmMat_JCFpmMat_JCFpmPhys(), Ig2_Sphere_Sphere_ScGeom(), Bo1_Sphere_Aabb()
-law = Law2_ScGeom_JCFpmPhys_JointedCohesiveFrictionalPM()
-O.engines = [ForceResetter(), InsertionSortCollider([aabb, Bo1_Wall_Aabb()]),
-             InteractionLoop([ig2, Ig2_Wall_Sphere_ScGeom()], [ip2], [law]),
-             NewtonIntegrator(damping=0.3, gravity=(0, 0, -9.81))]
-bonder = meta_particles.Bonder(ip2, ig2, aabb, 1e8, 0.3, 0.5, 2600.0, 1e7, 2e7, 1.25)
-floor = O.bodies.append(utils.wall(0.0, axis=2, sense=1, material=O.materials[bonder.inert]))
+MODEL = sys.argv[2] if len(sys.argv) > 2 else "jcfpm"
+inert = O.materials.append(FrictMat(young=1e8, poisson=0.25, frictionAngle=0.5, density=2600.0))
+# the hosts and the floor keep their initial overlaps (a linear contact, stress-free where it was made), so
+# that the new spheres have neighbours to be trimmed against
+host = O.materials.append(JCFpmMat(type=0, young=1e8, poisson=0.3, frictionAngle=0.5, density=2600.0))
+bonder = bonds.Bonder(MODEL, inert, 1e8, 0.3, 0.5, 2600.0, 1e7, 2e7, 1.25)
+hertz, hertz_law = bonds.hertz_mindlin(0.5)
+hosts_ip2, hosts_law = ([], []) if MODEL == "jcfpm" else ([Ip2_JCFpmMat_JCFpmMat_JCFpmPhys()],
+                                                          [Law2_ScGeom_JCFpmPhys_JointedCohesiveFrictionalPM()])
+O.engines = [ForceResetter(), InsertionSortCollider([bonder.aabb, Bo1_Wall_Aabb()]),
+             InteractionLoop([bonder.ig2, Ig2_Wall_Sphere_ScGeom()], bonder.ip2s + hosts_ip2 + [hertz],
+                             bonder.laws + hosts_law + [hertz_law]),
+             bonder.engine(), NewtonIntegrator(damping=0.3, gravity=(0, 0, -9.81))]
+floor = O.bodies.append(utils.wall(0.0, axis=2, sense=1, material=host))
 
 # hosts: three 3-sphere rock clumps and two spheres in a touching row, then a second row on top
 template = clump_templates.template_for(os.path.join(os.path.dirname(clump_templates.__file__), "shapes", "rock_a.stl"), 3)
@@ -53,8 +61,8 @@ rng = np.random.default_rng(1)
 rows = []
 for z in (0.6 * size, 1.8 * size):
     centres = np.array([[x * 0.98 * size, 0.0, z] for x in range(5)])
-    clumps, _ = clump_templates.add_clumps(template, [size] * 3, centres[:3], rng, O.materials[bonder.inert])
-    spheres = [O.bodies.append(utils.sphere(tuple(c), size / 2, material=bonder.inert)) for c in centres[3:]]
+    clumps, _ = clump_templates.add_clumps(template, [size] * 3, centres[:3], rng, O.materials[host])
+    spheres = [O.bodies.append(utils.sphere(tuple(c), size / 2, material=host)) for c in centres[3:]]
     rows.append(clumps + spheres)
 O.dt = 0.3 * size / 7 * np.sqrt(2600.0 / 1e8)
 for _ in range(3000):
@@ -100,9 +108,10 @@ for _ in range(500):
 replace(rows[1], 2)  # touching the first round's meta-particles: only the new ones may bond, to themselves
 
 owner = {i: k for k, c in enumerate(clusters) for i in c["ids"]}
-bonds = [(i.id1, i.id2) for i in O.interactions if i.isReal and i.phys.isCohesive]
-foreign = sum(1 for a, b in bonds if a not in owner or b not in owner or owner[a] != owner[b])
-wall = sum(1 for a, b in bonds if floor in (a, b))
+bonder.check()
+pairs = [(i.id1, i.id2) for i in O.interactions if i.isReal and bonder.is_bond(i.phys)]  # every bond in the scene
+foreign = sum(1 for a, b in pairs if a not in owner or b not in owner or owner[a] != owner[b])
+wall = sum(1 for a, b in pairs if floor in (a, b))
 ids = sorted(owner)
 xyz = np.array([list(O.bodies[i].state.pos) for i in ids])
 rad = np.array([O.bodies[i].shape.radius for i in ids])
@@ -112,11 +121,11 @@ near = sum(1 for a in range(len(ids)) for b in range(a + 1, len(ids)) if owner[i
 
 def pair_lengths():
     return np.array([np.linalg.norm(np.array(O.bodies[a].state.pos) - np.array(O.bodies[b].state.pos))
-                     for a, b in bonds])
+                     for a, b in pairs])
 
 
 before = pair_lengths()
-broken0 = law.nbTensCracks + law.nbShearCracks
+broken0 = bonder.tension_breaks + bonder.shear_breaks
 for _ in range(4000):
     O.step()
 after = pair_lengths()
@@ -126,12 +135,12 @@ for c in clusters:
     m = np.array([b.state.mass for b in bodies])
     r = np.array([b.shape.radius for b in bodies])
     trimmed += int(np.sum(m / r ** 3 > 1.001 * np.min(m / r ** 3)))  # a trimmed sphere keeps its full size's mass
-    c.update(mass=float(m.sum()), spheres=len(bodies), bonds=sum(1 for a, b in bonds if owner[a] == owner[b] and
+    c.update(mass=float(m.sum()), spheres=len(bodies), bonds=sum(1 for a, b in pairs if owner[a] == owner[b] and
                                                                  a in set(c["ids"])))
     c.pop("ids")
 print(json.dumps({"clusters": clusters, "tile_overlap": tile_overlap, "overlaps_m": overlaps, "trimmed_spheres": trimmed, "cell_edges_m": cell[2].tolist(),
                   "foreign_bonds": foreign, "wall_bonds": wall, "near_pairs": near,
                   "max_distance_change": float(np.max(np.abs(after - before) / before)),
-                  "broken": int(law.nbTensCracks + law.nbShearCracks - broken0), "total_bonds": len(bonds)}))
+                  "broken": int(bonder.tension_breaks + bonder.shear_breaks - broken0), "total_bonds": len(pairs)}))
 sys.stdout.flush()
 os._exit(0)
