@@ -40,9 +40,14 @@ def _reported(fn):
 study_arg = click.argument("study_file", type=click.Path(dir_okay=False, path_type=Path))
 study_dir_opt = click.option("--study-dir", type=click.Path(file_okay=False, path_type=Path), default=None,
                              help="Store and run directories (default: from the study file).")
-executor_opt = click.option("--executor", default=None, metavar="KIND",
-                            help="Override the study's executor: local, dask (a LocalCluster), dask:tcp://HOST:PORT "
-                                 "(a running scheduler), slurm or pbs.")
+_executor = click.option("--executor", default=None, metavar="KIND",
+                         help="Override the study's executor: local, dask (a LocalCluster), dask:tls://HOST:PORT or "
+                              "dask:tcp://HOST:PORT on loopback (a running scheduler), slurm or pbs.")
+_dashboard = click.option("--dashboard", is_flag=True, help="Dask executors: start the dashboard (on 127.0.0.1).")
+
+
+def executor_opt(fn):
+    return _executor(_dashboard(fn))
 
 
 def study_command(name: str):
@@ -50,8 +55,8 @@ def study_command(name: str):
 
     def register(fn):
         @wraps(fn)
-        def callback(study_file: Path, study_dir: Path | None, executor: str | None, **options):
-            study = study_mod.with_executor(study_mod.load_study(study_file, study_dir), executor)
+        def callback(study_file: Path, study_dir: Path | None, executor: str | None, dashboard: bool, **options):
+            study = study_mod.with_executor(study_mod.load_study(study_file, study_dir), executor, dashboard)
             return fn(study, **options)
 
         return main.command(name)(study_arg(study_dir_opt(executor_opt(_reported(callback)))))
@@ -225,7 +230,8 @@ def report_cmd(st: study_mod.Study) -> None:
 @executor_opt
 @click.pass_context
 @_reported
-def all_cmd(ctx: click.Context, study_file: Path, study_dir: Path | None, executor: str | None) -> None:
+def all_cmd(ctx: click.Context, study_file: Path, study_dir: Path | None, executor: str | None,
+            dashboard: bool) -> None:
     """Every stage in order (plan, run, screen, run the plans that need it, fit, calibrate, validate, report).
 
     Each stage resumes from the store, so rerunning `all` after a stop redoes nothing finished.
@@ -234,7 +240,8 @@ def all_cmd(ctx: click.Context, study_file: Path, study_dir: Path | None, execut
 
     def stage(cmd, optional=False, **kw):
         try:
-            ctx.invoke(cmd, study_file=study_file, study_dir=study_dir, executor=executor, **kw)
+            ctx.invoke(cmd, study_file=study_file, study_dir=study_dir, executor=executor, dashboard=dashboard,
+                       **kw)
         except SystemExit as exc:
             if exc.code not in (0, None, EXIT_RUNS_FAILED):
                 if not optional:

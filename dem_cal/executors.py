@@ -13,6 +13,16 @@ Run directories live on a file system the workers share with the coordinator (th
 default: clusters have one, and results, series and logs are then where a local run
 would put them, with no copying).  With ``ship_results: true`` a worker runs in its
 own scratch folder and sends ``result.json``, ``series.csv`` and the logs back.
+
+What listens where (a Dask client that reaches a scheduler runs any Python as its
+owner, so no door is left open): a ``LocalCluster`` binds its scheduler and workers to
+127.0.0.1, with no dashboard unless asked (``dashboard: true`` or ``--dashboard``: then
+on 127.0.0.1 too), and with TLS when asked (``tls: true``); SLURM and PBS clusters
+listen on the cluster network, always with TLS and mutual authentication (the user
+config's ``certificates``, or a temporary CA made for the batch, its files for the
+workers written with mode 0600 into ``shared_temp_directory``); a scheduler given by
+address is reached over ``tls://`` with the user config's certificates, or over plain
+``tcp://`` only on loopback or when the user config says ``insecure: true``.
 """
 from __future__ import annotations
 
@@ -84,8 +94,9 @@ class DaskExecutor(Executor):
     """
 
     def __init__(self, client, cluster=None, threads: int = 1, ship_results: bool = False,
-                 use_resources: bool = False):
+                 use_resources: bool = False, dashboard: bool = False):
         self.client = client
+        self.show_dashboard = dashboard
         self.cluster = cluster
         self.threads = threads
         self.ship_results = ship_results
@@ -94,7 +105,8 @@ class DaskExecutor(Executor):
 
     @property
     def dashboard(self) -> str | None:
-        return getattr(self.client, "dashboard_link", None)
+        """The dashboard's link when one was asked for (Dask gives a link whether or not one runs)."""
+        return getattr(self.client, "dashboard_link", None) if self.show_dashboard else None
 
     def submit(self, fn, *args, **kwargs) -> Future:
         """Submit ``execute_run(run_dir, script, threads, timeout_s, cache)`` as its worker-side task."""
@@ -152,24 +164,50 @@ def make_executor(spec: dict) -> tuple[Executor, int]:
     raise ValueError(f"unknown executor kind {kind!r}")
 
 
+LOOPBACK = "127.0.0.1"
+TLS_FOLDER = "~/.cache/dem-cal/tls"  # where a temporary CA's files for the batch jobs go (on the shared home)
+
+
+def security(spec: dict):
+    """Dask TLS with mutual authentication: the user config's ``certificates``, else a temporary CA for this batch.
+
+    ``certificates`` holds ``ca_file``, ``cert`` and ``key`` (PEM files): the one
+    certificate and key serve the scheduler, the workers and this client.
+    """
+    from distributed.security import Security
+
+    files = spec.get("certificates")
+    if not files:
+        return Security.temporary()
+    cert, key = files["cert"], files["key"]
+    return Security(tls_ca_file=files["ca_file"], tls_client_cert=cert, tls_client_key=key,
+                    tls_scheduler_cert=cert, tls_scheduler_key=key, tls_worker_cert=cert, tls_worker_key=key,
+                    require_encryption=True)
+
+
 def _dask_executor(spec: dict) -> tuple[DaskExecutor, int]:
     from dask.distributed import Client, LocalCluster
 
     threads = spec["threads_per_job"]
     cluster = None
     if spec["kind"] == "dask" and spec.get("address"):
-        client = Client(spec["address"], timeout=spec.get("connect_timeout_s", 30))
+        tls = spec["address"].startswith("tls://")
+        client = Client(spec["address"], timeout=spec.get("connect_timeout_s", 30),
+                        security=security(spec) if tls else None)
     elif spec["kind"] == "dask":
         cores = os.cpu_count() or 1
         workers = int(spec.get("workers") or max(1, cores // threads))
         per_worker = max(threads, cores // workers)
+        sec = security(spec) if spec.get("tls") else None
         cluster = LocalCluster(n_workers=workers, threads_per_worker=max(1, per_worker // threads), processes=True,
-                               resources={"cores": per_worker}, dashboard_address=spec.get("dashboard", ":0"))
-        client = Client(cluster)
+                               resources={"cores": per_worker}, host=LOOPBACK, security=sec,
+                               protocol="tls://" if sec else None,
+                               dashboard_address=f"{LOOPBACK}:0" if spec.get("dashboard") else None)
+        client = Client(cluster, security=sec)
     else:
         cluster = jobqueue_cluster(spec)
         cluster.scale(jobs=int(spec.get("scale", 1)))
-        client = Client(cluster)
+        client = Client(cluster, security=cluster.security)
     info = client.scheduler_info()
     workers = info.get("workers", {})
     use_resources = bool(workers) and all("cores" in (w.get("resources") or {}) for w in workers.values())
@@ -183,7 +221,8 @@ def _dask_executor(spec: dict) -> tuple[DaskExecutor, int]:
     else:  # batch-job workers not up yet: keep every requested job busy
         cluster_spec = spec.get("cluster") or {}
         jobs = int(spec.get("scale", 1)) * max(1, int(cluster_spec.get("cores", 1)) // threads)
-    return DaskExecutor(client, cluster, threads, bool(spec.get("ship_results")), use_resources), max(1, jobs)
+    return (DaskExecutor(client, cluster, threads, bool(spec.get("ship_results")), use_resources,
+                         bool(spec.get("dashboard"))), max(1, jobs))
 
 
 def jobqueue_cluster(spec: dict):
@@ -192,11 +231,23 @@ def jobqueue_cluster(spec: dict):
     ``setup`` is the shell command that makes YADE and dem-cal available on a node
     (for example ``module load yade`` or ``source ~/dem-cal/.venv/bin/activate``);
     it goes into the job script before the worker starts.  Each job runs one worker
-    declaring its cores as a resource, so runs never oversubscribe a node.
+    declaring its cores as a resource, so runs never oversubscribe a node.  The
+    scheduler listens on the cluster network with TLS (``security``) unless the
+    user config says ``insecure: true``; the job script names certificate files,
+    never their contents.  No dashboard unless asked, and then on loopback.
     """
     from dask_jobqueue import PBSCluster, SLURMCluster
 
     cfg = dict(spec.get("cluster") or {})
+    if not spec.get("insecure"):
+        cfg.setdefault("security", security(spec))
+        folder = Path(os.path.expandvars(os.path.expanduser(cfg.pop("shared_temp_directory", TLS_FOLDER))))
+        folder.mkdir(parents=True, exist_ok=True, mode=0o700)
+        cfg["shared_temp_directory"] = str(folder)
+    scheduler = dict(cfg.pop("scheduler_options", None) or {})
+    scheduler.setdefault("dashboard_address", f"{LOOPBACK}:0" if spec.get("dashboard") else None)
+    scheduler.setdefault("dashboard", bool(spec.get("dashboard")))
+    cfg["scheduler_options"] = scheduler
     setup = cfg.pop("setup", None)
     if isinstance(setup, str):
         setup = [setup]

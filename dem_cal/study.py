@@ -111,8 +111,13 @@ STUDY_SCHEMA: dict[str, Any] = {
             "properties": {
                 "kind": {"enum": ["local", "dask", "slurm", "pbs"], "default": "local",
                          "description": "local process pool, a Dask cluster, or Dask on SLURM/PBS batch jobs"},
-                "address": {"type": "string", "description": "dask: a running scheduler (tcp://host:8786); "
-                                                             "without it a LocalCluster is started here"},
+                "address": {"type": "string", "description": "dask: a running scheduler (tls://host:8786 with the "
+                            "user config's certificates, or tcp:// on loopback); without it a LocalCluster is "
+                            "started here, on 127.0.0.1"},
+                "dashboard": {"type": "boolean", "default": False,
+                              "description": "dask: start the Dask dashboard (on 127.0.0.1) and print its link"},
+                "tls": {"type": "boolean", "default": False, "description": "dask LocalCluster: TLS with mutual "
+                        "authentication (slurm/pbs clusters always use it)"},
                 "workers": {"type": "integer", "minimum": 1, "description": "dask LocalCluster: worker processes"},
                 "scale": {"type": "integer", "minimum": 1, "description": "slurm/pbs: batch jobs to start"},
                 "cluster": {"type": "object", "description": "slurm/pbs: cores, memory, walltime, queue, account, "
@@ -574,17 +579,42 @@ def _check_executor(executor: dict) -> dict:
            "timeout_s": float(merged.get("timeout_s", 3600.0)), "retries": int(merged.get("retries", 1))}
     if kind == "slurm" or kind == "pbs":
         out["cluster"].setdefault("cores", threads)
+    out["insecure"] = bool(user.get("insecure", False))  # only the user config may open a door
+    _check_address(out, str(config))
     return out
 
 
-def with_executor(study: "Study", override: str | None) -> "Study":
+def _check_address(executor: dict, config: str) -> None:
+    """A scheduler address: tls:// needs the user config's certificates; plain tcp:// only on loopback."""
+    address = executor.get("address")
+    if executor["kind"] != "dask" or not address:
+        return
+    scheme, _, rest = address.rpartition("://")
+    host = rest.rsplit(":", 1)[0].strip("[]") if ":" in rest else rest
+    if scheme == "tls":
+        files = executor.get("certificates") or {}
+        if not all(files.get(k) for k in ("ca_file", "cert", "key")):
+            raise StudyError(config, "executor.certificates", f"a tls:// scheduler ({address}) needs ca_file, cert "
+                             "and key (PEM files) under executor.certificates in the user config.")
+    elif scheme not in ("", "tcp"):
+        raise StudyError("executor", "address", f"must be tls://HOST:PORT or tcp://HOST:PORT, got {address!r}.")
+    elif host not in ("127.0.0.1", "localhost", "::1") and not executor["insecure"]:
+        raise StudyError("executor", "address", f"plain tcp:// to {host} lets anyone who reaches it run code as "
+                         "you: use tls:// with certificates in the user config, or set insecure: true under "
+                         f"executor in {config} (a risk you take).")
+
+
+def with_executor(study: "Study", override: str | None, dashboard: bool = False) -> "Study":
     """The study with ``--executor`` applied: ``local``, ``dask``, ``dask:ADDRESS``, ``slurm`` or ``pbs``."""
+    if dashboard:
+        study.executor["dashboard"] = True
     if not override:
         return study
     kind, _, address = override.partition(":")
     if kind not in ("local", "dask", "slurm", "pbs"):
-        raise StudyError("--executor", override, "must be local, dask, dask:tcp://HOST:PORT, slurm or pbs.")
-    spec = {**study.raw.get("executor", {}), "kind": kind}
+        raise StudyError("--executor", override, "must be local, dask, dask:tls://HOST:PORT, dask:tcp://HOST:PORT, "
+                                                 "slurm or pbs.")
+    spec = {**study.raw.get("executor", {}), "kind": kind, "dashboard": study.executor.get("dashboard", False)}
     if address:
         spec["address"] = address
     elif kind == "dask":

@@ -104,7 +104,7 @@ def test_results_shipped_back_from_workers_without_a_shared_file_system(tmp_path
     out = subprocess.run([*DEM_CAL, "run", str(path)], capture_output=True, text=True, timeout=300,
                          env={**os.environ, "DEM_CAL_SCENES_DIR": str(fault_scenes)})
     assert out.returncode == 0, out.stderr[-2000:]
-    assert "Dask dashboard: http" in out.stdout
+    assert "dashboard" not in out.stdout.lower()  # none unless asked
     runs = sorted((tmp_path / "studies" / "ship" / "runs").iterdir())
     assert len(runs) == 2
     for d in runs:
