@@ -52,13 +52,16 @@ moment bond it is the criterion that failed, and a bond the law broke counts as
 tension when the pair lost contact and as shear when it stayed in contact.
 """
 import math
+import time
 
 import numpy as np
 from scipy.special import gamma
 
 BOND_MODELS = ("jcfpm", "moment")
 DISTRIBUTIONS = ("equal", "weibull", "normal")
-CHECK_STEPS = 20  # steps between two checks of the combined criterion (moment bond)
+CHECK_STEPS = 20  # steps between two checks of the bonds loaded to WATCH of their strength or more
+FULL_EVERY = 5  # every 5th check looks at every bond
+WATCH = 0.3
 HUGE = 1e30  # strength during the bonding step, before the bond's own strength is set
 
 
@@ -119,8 +122,8 @@ class Bonder:
                  check_steps=CHECK_STEPS):
         import __main__
         import scene_kit
-        from yade.wrapper import (Bo1_Sphere_Aabb, Ig2_Sphere_Sphere_ScGeom, Ig2_Sphere_Sphere_ScGeom6D,
-                                  Ip2_CohFrictMat_CohFrictMat_CohFrictPhys, Ip2_JCFpmMat_JCFpmMat_JCFpmPhys,
+        from yade.wrapper import (Bo1_Sphere_Aabb, CohFrictPhys, Ig2_Sphere_Sphere_ScGeom, Ig2_Sphere_Sphere_ScGeom6D,
+                                  Ip2_CohFrictMat_CohFrictMat_CohFrictPhys, Ip2_JCFpmMat_JCFpmMat_JCFpmPhys, JCFpmPhys,
                                   Law2_ScGeom6D_CohFrictPhys_CohesionMoment,
                                   Law2_ScGeom_JCFpmPhys_JointedCohesiveFrictionalPM)
 
@@ -145,10 +148,15 @@ class Bonder:
             self.law = Law2_ScGeom6D_CohFrictPhys_CohesionMoment()
         self.ip2s, self.laws = [self.ip2], [self.law]
         self.next_type = 1
-        self.bonds = []  # intact bonds: [id1, id2, interaction, sigma_t (Pa), tau_s (Pa), R_b (m)]
+        # intact bonds: [id1, id2, interaction, tensile and shear strength (moment: Pa; JCFpm: its N), R_b (m),
+        # load over strength when last seen, intact]; ``watch``: those loaded to WATCH or more
+        self.bonds, self.watch = [], []
+        self._calls = 0
+        self._phys = JCFpmPhys if model == "jcfpm" else CohFrictPhys
         self.made = 0
         self.events = []  # breaks: (time_s, x, y, z, mode) at the midpoint of the pair when found broken
         self._tension, self._shear = 0, 0
+        self.check_s = 0.0  # wall time spent in check(), the cost of the moment criterion and the unbonding
         __main__.dem_cal_bonder = self  # the check engine's PyRunner runs in __main__
 
     def engine(self):
@@ -233,6 +241,7 @@ class Bonder:
             if self.model == "jcfpm":
                 ph.FnMax *= f
                 ph.FsMax *= f
+                self.bonds.append([a, b, inter, ph.FnMax, ph.FsMax, rb, 0.0, True])
             else:
                 ph.unp = inter.geom.penetrationDepth  # stress-free at the gap it was made across
                 ph.normalAdhesion = f * sigma_t * area
@@ -240,7 +249,8 @@ class Bonder:
                 ph.cohesionDisablesFriction = True
                 ph.kr = ph.kn * rb * rb / 4.0
                 ph.ktw = ph.ks * rb * rb / 2.0
-            self.bonds.append([a, b, inter, f * sigma_t, f * tau_s, rb])
+                self.bonds.append([a, b, inter, f * sigma_t, f * tau_s, rb, 0.0, True])
+        self.watch = [bond for bond in self.bonds if bond[6] >= WATCH]
         self.made += len(pairs)
         return pairs
 
@@ -251,33 +261,50 @@ class Bonder:
             return name == "JCFpmPhys" and ph.isCohesive
         return name == "CohFrictPhys" and not ph.cohesionBroken and ph.normalAdhesion > 0
 
-    def check(self):
-        """Break the bonds the combined criterion fails, unbond the broken ones; keep the intact ones."""
+    def check(self, full=None):
+        """Break the bonds the combined criterion fails, unbond the broken ones; keep the intact ones.
+
+        Every call looks at the bonds loaded to at least ``WATCH`` of their
+        strength when last seen; every ``FULL_EVERY``-th call (or ``full``) at
+        all of them (a quiet bond loads to failure in fewer steps only where a
+        crack runs past, and its force is still checked by the law every step).
+        """
         O = self.O
-        intact = []
+        t0 = time.perf_counter()
+        self._calls += 1
+        full = self._calls % FULL_EVERY == 0 if full is None else full
         moment = self.model == "moment"
-        for bond in self.bonds:
-            a, b, inter, sigma_t, tau_s, rb = bond
-            if O.bodies[a] is None or O.bodies[b] is None:  # a piece the scene took out (discharged): no break
+        bond_phys = self._phys
+        broke = False
+        for bond in self.bonds if full else self.watch:
+            a, b, inter, strength_n, strength_s, rb, _, alive = bond
+            if not alive:
+                continue
+            body_a, body_b = O.bodies[a], O.bodies[b]
+            if body_a is None or body_b is None:  # a piece the scene took out (discharged): no break
+                bond[7], broke = False, True
                 continue
             ph = inter.phys if inter.isReal else None
             mode = None
-            if ph is None or type(ph).__name__ not in ("CohFrictPhys", "JCFpmPhys"):
+            if ph is None or type(ph) is not bond_phys:
                 mode = "tension"  # the law broke it and the pair lost contact
             elif not self.is_bond(ph):
                 mode = "shear"  # the law broke it, the pair still in contact
-            elif moment:
-                section = math.pi * rb * rb
-                n = inter.geom.normal
-                pull = -ph.normalForce.dot(n)
-                sigma = pull / section + 4.0 * ph.moment_bending.norm() / (math.pi * rb ** 3)
-                tau = ph.shearForce.norm() / section + 2.0 * ph.moment_twist.norm() / (math.pi * rb ** 3)
-                if sigma >= sigma_t or tau >= tau_s:
-                    mode = "tension" if sigma / sigma_t >= tau / tau_s else "shear"
+            else:
+                pull = -ph.normalForce.dot(inter.geom.normal)
+                if moment:  # strengths are stresses; rb: the bond radius
+                    area, r3 = math.pi * rb * rb, math.pi * rb ** 3
+                    u_n = (pull / area + 4.0 * ph.moment_bending.norm() / r3) / strength_n
+                    u_s = (ph.shearForce.norm() / area + 2.0 * ph.moment_twist.norm() / r3) / strength_s
+                    if u_n >= 1.0 or u_s >= 1.0:
+                        mode = "tension" if u_n >= u_s else "shear"
+                else:  # the law breaks JCFpm bonds; strengths are its forces FnMax, FsMax
+                    u_n, u_s = pull / strength_n, ph.shearForce.norm() / strength_s
+                bond[6] = max(u_n, u_s)
             if mode is None:
-                intact.append(bond)
                 continue
-            pa, pb = O.bodies[a].state.pos, O.bodies[b].state.pos
+            bond[7], broke = False, True
+            pa, pb = body_a.state.pos, body_b.state.pos
             self.events.append((O.time, 0.5 * (pa[0] + pb[0]), 0.5 * (pa[1] + pb[1]), 0.5 * (pa[2] + pb[2]), mode))
             if mode == "tension":
                 self._tension += 1
@@ -285,7 +312,10 @@ class Bonder:
                 self._shear += 1
             if O.interactions.has(a, b):
                 O.interactions.erase(a, b)  # a Hertz-Mindlin contact from the next step if they touch
-        self.bonds = intact
+        if broke or full:
+            self.bonds = [bond for bond in self.bonds if bond[7]]
+            self.watch = [bond for bond in (self.bonds if full else self.watch) if bond[7] and bond[6] >= WATCH]
+        self.check_s += time.perf_counter() - t0
 
     @property
     def tension_breaks(self):
@@ -297,7 +327,7 @@ class Bonder:
 
     def intact(self, ids=None):
         """(id1, id2) of the intact bonds (among ``ids`` when given), as of now."""
-        self.check()
+        self.check(full=True)
         if ids is None:
             return [(a, b) for a, b, *_ in self.bonds]
         wanted = set(ids)

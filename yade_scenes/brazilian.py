@@ -219,6 +219,7 @@ def simulate(ctx):
         elif d >= disp_limit:
             stop_reason = "displacement_limit"
     ctx.timings["stepping_s"] = time.perf_counter() - t_step0
+    ctx.timings["bond_check_s"] = bonder.check_s  # part of the stepping
 
     ctx.add_series("force_displacement",
                    ["time_s", "platen_displacement_m", "force_N", "transverse_expansion_m"],

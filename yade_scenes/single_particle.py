@@ -261,12 +261,13 @@ def simulate(ctx):
                                             p["radius_spread"], p["cell_spheres"], seed=0)
     sieves = [p["size_m"] * s for s in SIEVES_RELATIVE]
     curves, table, pooled = [], [], []
-    t_step = 0.0
+    t_step, t_check = 0.0, 0.0
     for k in range(int(p["rocks"])):
         rock = build_rock(ctx, cell, k, rng)
         t0 = time.perf_counter()
         rec = compress(p, rock)
         t_step += time.perf_counter() - t0
+        t_check += rock["bonder"].check_s
         pieces, intact = rock_fragments(p, rock)
         big = [f for f in pieces if f["spheres"] >= p["fragment_min_spheres"]]
         major = [f for f in pieces if f["mass_kg"] >= p["major_fragment_fraction"] * rock["mass"]]
@@ -289,6 +290,7 @@ def simulate(ctx):
             "ejected_spheres": rock["ejected"], "ejection_speed_m_s": rec["ejection_speed"],
         })
     ctx.timings["stepping_s"] = t_step
+    ctx.timings["bond_check_s"] = t_check  # part of the stepping
     columns = list(table[0])
     ctx.add_series("force_displacement", ["rock", "platen_displacement_m", "force_N"], curves)
     ctx.add_series("rocks", columns, [[row[c] for c in columns] for row in table])
