@@ -3,7 +3,8 @@
 # Calibrates the bond tensile strength, its scatter between bonds and the contact modulus so that
 # the median break force and its scatter (sd of ln F) match the lab in two size classes at once.
 # Each design point crushes six generated rocks per size class; the responses are statistics
-# over them.  Coarse resolution (1 mm fraction spheres: ~60 in a 10 mm rock, ~300 in a 17 mm
+# over them.  The rocks are bonded with the moment-carrying bond (docs/bond_models.md), the
+# model that lets a rock split into fragments.  Coarse resolution (1 mm fraction spheres: ~60 in a 10 mm rock, ~300 in a 17 mm
 # one): calibrate at the resolution you will use.
 #   dem-cal all examples/single_particle_kumar.yaml
 name: single_particle_kumar
@@ -12,6 +13,7 @@ scene: single_particle
 fidelity: test
 
 fixed:
+  bond_model: moment
   rocks: 6
   fraction_radius_m: 0.001
   cell_spheres: 300
