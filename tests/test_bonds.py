@@ -46,7 +46,7 @@ def test_the_jcfpm_bond_breaks_in_a_pure_pull_at_its_strength(pair):
 @pytest.mark.parametrize("model", bonds.BOND_MODELS)
 def test_a_bond_made_across_a_gap_carries_no_force_at_rest(pair, model):
     got = pair[model]["gap"]
-    assert got["intact"] == 1
+    assert got["intact"] == 1 and got["intact_at_once"] == 1
     assert got["force_N"] < 1e-9 * got["bond_strength_N"]
 
 

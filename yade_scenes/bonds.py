@@ -244,6 +244,8 @@ class Bonder:
                 self.bonds.append([a, b, inter, ph.FnMax, ph.FsMax, rb, 0.0, True])
             else:
                 ph.unp = inter.geom.penetrationDepth  # stress-free at the gap it was made across
+                ph.normalForce = ph.normalForce * 0.0  # the bonding step's force pulled across the gap:
+                ph.shearForce = ph.shearForce * 0.0  # a check before the next step must not read it
                 ph.normalAdhesion = f * sigma_t * area
                 ph.shearAdhesion = f * tau_s * area
                 ph.cohesionDisablesFriction = True

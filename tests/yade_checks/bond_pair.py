@@ -3,7 +3,8 @@
 Usage: python3 bond_pair.py -> one JSON line (run by tests/test_bonds.py) with, per bond model, per case
 {"carried": the largest load the intact bond carried, "strength": the criterion's prediction,
  "broken": whether it broke}: pull (N), shear (N), bending (N m), twist (N m); then
-"gap_force_N": the largest force a bond made across a gap carries at rest, and
+"gap": the largest force a bond made across a gap carries at rest, whether it is intact (also when checked
+right after the bonding step), and
 "restitution": the rebound of two spheres whose bond broke, colliding head-on (set 0.5), and the
 physics of their contact.
 """
@@ -80,12 +81,16 @@ def load(model, case, rate):
 
 def gap_force(model):
     bonder, a, b = pair(model, gap=0.15)
+    checked = len(bonder.intact())  # a check right after the bonding step, before any step
+    if not checked:
+        return {"force_N": float("nan"), "intact": 0, "intact_at_once": 0, "bond_strength_N": SIGMA_T * math.pi * R * R}
     inter = O.interactions[a, b]
     largest = 0.0
     for _ in range(2000):
         O.step()
         largest = max(largest, inter.phys.normalForce.norm(), inter.phys.shearForce.norm())
-    return {"force_N": largest, "intact": len(bonder.bonds), "bond_strength_N": SIGMA_T * math.pi * R * R}
+    return {"force_N": largest, "intact": len(bonder.bonds), "intact_at_once": checked,
+            "bond_strength_N": SIGMA_T * math.pi * R * R}
 
 
 def restitution(model):

@@ -1,0 +1,178 @@
+"""Bonded lab specimens between kinematic grips: what the Brazilian disc and the UCS cylinder share.
+
+* ``dense_packing``: YADE's periodic ``randomDensePack`` of a shape, cached per
+  geometry, radius and seed (``scene_kit.cached_pack``).
+* ``Specimen``: the packing bonded with the scene's ``bond_model`` (bonds.py),
+  its top and bottom particle layers (``grip_layers`` mean diameters deep)
+  made kinematic grips, and ``load``: the bottom grip fixed, the top one
+  driven down at ``loading_rate_m_s`` after a linear ramp over ``ramp_steps``,
+  sampled every ``CHUNK_STEPS`` steps, until the force falls below
+  ``stop_force_fraction`` of its peak (``post_peak_drop``) or the displacement
+  reaches its limit (``displacement_limit``).
+* ``fragments``: the major fragments at the end, from the intact-bond graph.
+"""
+import math
+import time
+
+import numpy as np
+
+import bonds
+import meta_particles
+import scene_kit
+from scene_kit import O, SceneFailure
+
+CHUNK_STEPS = 50          # steps between force samples and controller updates
+HEALTH_EVERY_CHUNKS = 6   # health check every 300 steps
+MAJOR_FRAGMENT = 0.1      # a fragment of at least this share of the specimen's mass
+
+
+def packing_cell_spheres(volume_m3, particle_radius_m):
+    """Spheres in the periodic cell that is packed once and repeated over the specimen.
+
+    About as many as the specimen holds, between 500 and 2000: the cost of the
+    packing grows with the cell, its periodic artefacts shrink with it.
+    """
+    estimate = 0.62 * volume_m3 / (4.0 / 3.0 * math.pi * particle_radius_m ** 3)
+    return int(min(2000, max(500, estimate)))
+
+
+def dense_packing(ctx, key, shape, volume_m3):
+    """(SpherePack, was cached) of ``shape`` (a YADE predicate), cached under ``key`` and the seed."""
+    from yade import pack
+
+    p = ctx.params
+    key = {**key, "particle_radius_m": p["particle_radius_m"], "radius_spread": p["radius_spread"],
+           "seed": ctx.seed, "cell_spheres": packing_cell_spheres(volume_m3, p["particle_radius_m"])}
+
+    def build():
+        return pack.randomDensePack(shape, radius=p["particle_radius_m"], rRelFuzz=p["radius_spread"],
+                                    spheresInCell=key["cell_spheres"], returnSpherePack=True, seed=ctx.seed + 1)
+
+    with ctx.timer("packing_s"):
+        return scene_kit.cached_pack(key, build)
+
+
+def linear_slope(x, y, lo, hi):
+    """Least-squares slope of y(x) over the points with lo <= y <= hi."""
+    x = np.asarray(x)
+    y = np.asarray(y)
+    sel = np.isfinite(x) & np.isfinite(y) & (y >= lo) & (y <= hi)
+    if sel.sum() < 3 or np.ptp(x[sel]) <= 0:
+        return float("nan")
+    return float(np.polyfit(x[sel], y[sel], 1)[0])
+
+
+class Specimen:
+    """A packing bonded into one specimen, gripped at z_lo and z_hi (m), ready to load along -z."""
+
+    def __init__(self, ctx, sp, z_lo, z_hi, domain_m):
+        from yade import utils
+        from yade.wrapper import ForceResetter, FrictMat, InsertionSortCollider, InteractionLoop, NewtonIntegrator
+
+        p = self.p = ctx.params
+        self.ctx = ctx
+        contact = O.materials.append(FrictMat(young=p["young_modulus_Pa"], poisson=p["poisson_ratio"],
+                                              frictionAngle=p["friction_angle_rad"], density=p["density_kg_m3"]))
+        self.bonder = bonds.Bonder(p["bond_model"], contact, p["young_modulus_Pa"], p["stiffness_ratio"],
+                                   p["friction_angle_rad"], p["density_kg_m3"], p["bond_tensile_strength_Pa"],
+                                   p["bond_shear_strength_Pa"], p["interaction_range"], p["bond_radius_ratio"])
+        sp.toSimulation(material=self.bonder.bonding_material())
+        self.spheres = [b for b in O.bodies]
+        if len(self.spheres) < 20:
+            raise SceneFailure("bad_params", "only %d particles fit the specimen: lower particle_radius_m"
+                               % len(self.spheres))
+        self.r_mean = float(np.mean([b.shape.radius for b in self.spheres]))
+        grip = p["grip_layers"] * 2.0 * self.r_mean
+        self.top = [b.id for b in self.spheres if b.state.pos[2] > z_hi - grip]
+        self.bottom = [b.id for b in self.spheres if b.state.pos[2] < z_lo + grip]
+        for i in self.top + self.bottom:
+            O.bodies[i].state.blockedDOFs = "xyzXYZ"
+            O.bodies[i].state.vel = (0, 0, 0)
+            O.bodies[i].state.angVel = (0, 0, 0)
+        hertz, hertz_law = bonds.hertz_mindlin(p["restitution"])
+        O.engines = [
+            ForceResetter(),
+            InsertionSortCollider([self.bonder.aabb]),
+            InteractionLoop([self.bonder.ig2], self.bonder.ip2s + [hertz], self.bonder.laws + [hertz_law]),
+            self.bonder.engine(),
+            NewtonIntegrator(damping=p["damping"]),
+        ]
+        O.dt = p["timestep_safety"] * utils.PWaveTimeStep()
+        # bonding step: every pair within the interaction range becomes a bond
+        self.bond_count = len(self.bonder.bond([[b.id for b in self.spheres]], p["bond_strength_distribution"],
+                                               p["bond_strength_cv"], np.random.default_rng(ctx.seed)))
+        if self.bond_count == 0:
+            raise SceneFailure("bad_params", "no bond formed: raise interaction_range")
+        self.domain = domain_m
+
+    def force(self):
+        """Mean of the two grips' reactions along z (N, compression positive)."""
+        f_top = sum(O.forces.f(i)[2] for i in self.top)
+        f_bottom = sum(O.forces.f(i)[2] for i in self.bottom)
+        return 0.5 * (f_top - f_bottom)
+
+    def load(self, disp_limit_m, sample):
+        """Load to failure; ``sample()`` -> a tuple of extra measures per chunk.  Returns (rows, stop reason).
+
+        Each row is (time_s, platen_displacement_m, force_N, *sample()).
+        """
+        p = self.p
+        top = self.top
+        z_top0 = float(np.mean([O.bodies[i].state.pos[2] for i in top]))
+        box = (-self.domain,) * 3, (self.domain,) * 3
+        max_speed = 1e3 * max(p["loading_rate_m_s"], 1e-6) + 10.0
+        rows, peak, i_peak, stop, chunk = [], 0.0, 0, None, 0
+        t0 = time.perf_counter()
+        while stop is None:
+            v = p["loading_rate_m_s"] * min(1.0, O.iter / float(p["ramp_steps"]))
+            for i in top:
+                O.bodies[i].state.vel = (0, 0, -v)
+            scene_kit.advance(CHUNK_STEPS)
+            chunk += 1
+            d = z_top0 - float(np.mean([O.bodies[i].state.pos[2] for i in top]))
+            f = self.force()
+            if not math.isfinite(f):
+                raise SceneFailure("exploded", "platen force is %r at step %d" % (f, O.iter))
+            rows.append((O.time, d, f) + tuple(sample()))
+            if f > peak:
+                peak, i_peak = f, len(rows) - 1
+            if chunk % HEALTH_EVERY_CHUNKS == 0:
+                scene_kit.check_health(box[0], box[1], max_speed)
+            if peak > 0 and f < p["stop_force_fraction"] * peak and d > 0 and i_peak < len(rows) - 1:
+                stop = "post_peak_drop"
+            elif d >= disp_limit_m:
+                stop = "displacement_limit"
+        self.ctx.timings["stepping_s"] = time.perf_counter() - t0
+        self.ctx.timings["bond_check_s"] = self.bonder.check_s  # part of the stepping
+        return rows, stop
+
+    def fragments(self):
+        """(major fragments, largest fragment's mass share) at the end, from the intact-bond graph."""
+        index = {b.id: k for k, b in enumerate(self.spheres)}
+        pairs = self.bonder.intact()
+        labels = meta_particles.components(len(self.spheres), [(index[a], index[b]) for a, b in pairs])
+        masses = np.bincount(labels, weights=[b.state.mass for b in self.spheres])
+        share = masses / masses.sum()
+        return int(np.sum(share >= MAJOR_FRAGMENT)), float(share.max())
+
+    def bond_responses(self):
+        """Broken bonds: the fraction, and the counts in tension and in shear."""
+        b = self.bonder
+        return {"broken_bond_fraction": (b.tension_breaks + b.shear_breaks) / float(self.bond_count),
+                "tensile_bond_breaks": b.tension_breaks, "shear_bond_breaks": b.shear_breaks,
+                "particle_count": len(self.spheres), "bond_count": self.bond_count}
+
+    def outcome(self, stop, responses, diagnostics, disp_limit_m):
+        """The scene's result: responses and diagnostics, or ``no_breakage`` when it never failed."""
+        diagnostics = {"stop_reason": stop, "grip_particles": len(self.top) + len(self.bottom),
+                       "mean_particle_radius_m": self.r_mean, **diagnostics}
+        if stop == "displacement_limit":
+            raise SceneFailure("no_breakage", "the force never fell below %.2f of its peak %.4g N before the "
+                               "displacement limit %.4g m" % (self.p["stop_force_fraction"],
+                                                              responses["peak_force_N"], disp_limit_m), responses)
+        return {"responses": responses, "diagnostics": diagnostics}
+
+    def break_series(self):
+        """Series ``bond_breaks``: time and place of every break, and whether it was in tension."""
+        self.ctx.add_series("bond_breaks", ["time_s", "x_m", "y_m", "z_m", "tension"],
+                            [(t, x, y, z, float(mode == "tension")) for t, x, y, z, mode in self.bonder.events])
