@@ -1,4 +1,4 @@
-# Metadata for granite_gneiss_ucs_rae2020.csv (copied unchanged from shared/lab_data).
+# Metadata for granite_gneiss_ucs_rae2020.csv.
 source: >-
   Rae A.S.P., Kenkmann T., Padmanabha V., Poelchau M.H., Schaefer F. (2020), Dynamic compressive
   strength and fragmentation in felsic crystalline rocks; data also at doi:10.5281/zenodo.3987223

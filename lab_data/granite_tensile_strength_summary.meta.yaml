@@ -1,4 +1,4 @@
-# Metadata for granite_tensile_strength_summary.csv (copied unchanged from shared/lab_data).
+# Metadata for granite_tensile_strength_summary.csv.
 source: >-
   Abstract of a Rock Mechanics and Rock Engineering article on a UDEC grain-based model of
   Lac du Bonnet granite, doi:10.1007/s00603-019-01946-x (laboratory averages quoted there);

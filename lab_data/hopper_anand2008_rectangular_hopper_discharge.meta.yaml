@@ -1,4 +1,4 @@
-# Metadata for hopper_anand2008_rectangular_hopper_discharge.csv (copied unchanged from shared/lab_data).
+# Metadata for hopper_anand2008_rectangular_hopper_discharge.csv.
 source: >-
   Anand A., Curtis J.S., Wassgren C.R., Hancock B.C., Ketterhagen W.R. (2008) Predicting discharge
   dynamics from a rectangular hopper using the discrete element method (DEM), Chem. Eng. Sci.

@@ -1,4 +1,4 @@
-# Metadata for hpgr_kumar_2014_single_particle_compression.csv (copied unchanged from shared/lab_data).
+# Metadata for hpgr_kumar_2014_single_particle_compression.csv.
 source: >-
   Kumar A. (2014) Predicting HPGR performance and understanding rock particle behavior through
   DEM modelling. MASc thesis, University of British Columbia (open access, UBC cIRcle),

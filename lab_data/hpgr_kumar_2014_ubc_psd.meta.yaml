@@ -1,4 +1,4 @@
-# Metadata for hpgr_kumar_2014_ubc_psd.csv (copied unchanged from shared/lab_data).
+# Metadata for hpgr_kumar_2014_ubc_psd.csv.
 source: >-
   Kumar A. (2014) MASc thesis, University of British Columbia, Appendix A: particle size
   distributions of feed and products (centre, edge) of the pilot HPGR tests.

@@ -1,4 +1,4 @@
-# Metadata for hpgr_torres_casali_2009_worked_example.csv (copied unchanged from shared/lab_data).
+# Metadata for hpgr_torres_casali_2009_worked_example.csv.
 source: >-
   Torres M., Casali A. (2009) A novel approach for the modelling of high-pressure grinding rolls.
   Minerals Engineering 22:1137-1146, doi:10.1016/j.mineng.2009.04.011, Appendix A 'Simulation example'.

@@ -23,5 +23,5 @@ def test_beverloo_fit_needs_three_outlet_sizes():
 
 
 def test_zhou_correlation_reproduces_its_worked_example():
-    # mu_s = 0.2, mu_r = 1 mm (0.1 d), d = 10 mm gives about 19.7 degrees (shared/lab_data/README.md)
+    # mu_s = 0.2, mu_r = 1 mm (0.1 d), d = 10 mm gives about 19.7 degrees (Zhou et al. 2002, Powder Technol. 125, 45)
     assert math.degrees(zhou_repose_angle(0.2, 0.2, 1e-3, 1e-3, 0.01)) == pytest.approx(19.7, abs=0.05)
