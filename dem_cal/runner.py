@@ -9,7 +9,7 @@ It never passes parameter values through a shell: they reach YADE in
 YADE is started as Debian's ``/usr/bin/python3 <scene>.py <run_dir>`` with
 YADE's module folder on ``sys.path`` (``scene_kit`` puts it there), not
 through the ``yade`` launcher, which always opens a Python console on TCP
-port 9000 and an XML-RPC server on 21000 on all interfaces (YADE_NOTES).
+port 9000 and an XML-RPC server on 21000 on all interfaces (docs/yade_notes.md).
 """
 from __future__ import annotations
 

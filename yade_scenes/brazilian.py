@@ -5,7 +5,7 @@ machine-readable copy with units, defaults and allowed ranges):
 
 * Specimen: a disc of diameter ``diameter_m`` and thickness ``thickness_m``
   (axis along y), flattened at top and bottom over a loading arc of
-  ``2 * flat_half_angle_rad`` (a flat disc does not roll; YADE_NOTES).  Fraction
+  ``2 * flat_half_angle_rad`` (a flat disc does not roll; docs/yade_notes.md).  Fraction
   particles have mean radius ``particle_radius_m`` with a uniform spread of
   +-``radius_spread`` (relative), densely packed by YADE's ``randomDensePack``
   and cached per geometry and seed.

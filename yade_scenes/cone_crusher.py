@@ -12,7 +12,7 @@ sector of ``sector_angle_rad`` centred on the x axis between two low-friction si
   angle (from ``throw_m``, crusher_chamber.nutation_for_throw) towards the close side, which
   turns at the eccentric frequency; the mantle is lifted until the close side setting is
   ``css_m``.  A PyRunner before NewtonIntegrator sets its angular velocity every ten steps to
-  omega (e_z - a(t)) + spin a(t) at the interval's midpoint (YADE_NOTES), spin set or free (driven by the rocks' torque
+  omega (e_z - a(t)) + spin a(t) at the interval's midpoint (docs/yade_notes.md), spin set or free (driven by the rocks' torque
   about the mantle axis against its inertia and a bearing drag), and puts the facets back where the gyration alone
   has them: the surface of revolution is the same at any spin, so the spin is in their angular velocity only and
   the facets, which cover the sector and a margin, stay over it.

@@ -7,7 +7,7 @@ with ``RUN_DIR/params.json``.  Axes: x along the stream, y across the depth
 - Rocks are multisphere clumps from a template fitted to an STL surface
   (clump_templates), one size d per rock (equivalent-volume diameter, uniform
   in d*(1 +- size_spread)), random orientation, mass and inertia from YADE's
-  ``updateClumpProperties(discretization=10)`` (YADE_NOTES: without it the
+  ``updateClumpProperties(discretization=10)`` (docs/yade_notes.md: without it the
   mass of overlapping members is 19 % high).
 - Contact law: Hertz-Mindlin with restitution (viscous damping from e) and
   rolling resistance (moment limited by mu_r * R * Fn), particle-particle and
@@ -232,7 +232,7 @@ def simulate(ctx):
                 krot=p["rolling_stiffness_factor"] * p["young_modulus_Pa"] * r_member ** 3)],
             [Law2_ScGeom_MindlinPhys_Mindlin(includeMoment=p["rolling_friction"] > 0)],
         ),
-        NewtonIntegrator(damping=0.0, gravity=(0, 0, -9.81)),  # no numerical damping in a flow (YADE_NOTES)
+        NewtonIntegrator(damping=0.0, gravity=(0, 0, -9.81)),  # no numerical damping in a flow (docs/yade_notes.md)
     ]
     O.dt = p["timestep_safety"] * utils.PWaveTimeStep()
 

@@ -11,7 +11,7 @@ z up; the roll centres lie at z = 0 (the neutral line); gravity -z.
   floating roll moves in x only, by the law of ``hpgr_machine.FloatingRoll``
   (m x'' = -c x' - k (x - x0) - F0 + f, stop bars at the start gap),
   integrated every step by a PyRunner before NewtonIntegrator from the summed
-  particle forces on its facets (YADE_NOTES, floating roll recipe).
+  particle forces on its facets (docs/yade_notes.md, floating roll recipe).
 - **Width**: ``edges`` = ``slice``: a slice of ``slice_width_m`` from the
   centre of the roll between low-friction walls; the machine values m, c, k,
   F0 are scaled by slice width / roll width, so the natural frequency, the
@@ -331,7 +331,7 @@ def simulate(ctx):
         InteractionLoop([ig2, Ig2_Facet_Sphere_ScGeom(), Ig2_Wall_Sphere_ScGeom()], ip2s, law2s),
         PyRunner(command="hpgr_roll_control()", iterPeriod=1),
         *engines,
-        NewtonIntegrator(damping=0.0, gravity=(0, 0, -9.81)),  # no numerical damping in a flow (YADE_NOTES)
+        NewtonIntegrator(damping=0.0, gravity=(0, 0, -9.81)),  # no numerical damping in a flow (docs/yade_notes.md)
     ]
     O.dt = p["timestep_safety"] * r_min * math.sqrt(p["density_kg_m3"] / p["young_modulus_Pa"])
 

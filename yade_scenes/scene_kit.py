@@ -5,7 +5,7 @@ A scene is a file ``yade_scenes/<scene>.py`` that reads as physics: it defines
 run needs lives here, once: reading ``params.json`` from the run directory,
 health checks (NaN, bodies leaving the domain, impossible speeds), a cache for
 expensive packings, and the atomic ``result.json`` / ``series.csv`` writing of
-the run-directory contract (see ``shared/ARCHITECTURE.md``).
+the run-directory contract (README, "How runs are executed").
 
 This module runs only inside YADE's Python (Debian's ``/usr/bin/python3`` with
 YADE's module folder on ``sys.path``, or the ``yade`` launcher).  It imports
@@ -25,7 +25,7 @@ def _make_yade_importable():
     """Put YADE's module folder on sys.path when started by plain python3.
 
     Debian's ``python3-yade`` link points to a folder that does not exist; the
-    modules live in ``/usr/lib/<triplet>/yade-double/py`` (YADE_NOTES).
+    modules live in ``/usr/lib/<triplet>/yade-double/py`` (docs/yade_notes.md).
     """
     if "yade" in sys.modules:
         return
@@ -180,7 +180,7 @@ def advance(steps):
 def check_health(domain_min, domain_max, max_speed_m_s):
     """Raise SceneFailure('exploded') on NaN state, escaped bodies or absurd speeds.
 
-    YADE's release build has no NaN checks (YADE_NOTES): call this every few
+    YADE's release build has no NaN checks (docs/yade_notes.md): call this every few
     hundred steps.
     """
     lo = np.asarray(domain_min, dtype=float)
