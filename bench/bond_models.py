@@ -67,7 +67,8 @@ def render(data: dict) -> None:
     lines = ["# Bond models side by side", "",
              f"Written by `bench/bond_models.py` on {data['date']} at commit `{data['commit']}`: level "
              f"`{data['level']}`, seeds {', '.join(map(str, data['seeds']))}, each bond model on the same seeds "
-             "(the same packings and rocks). Mean ± standard deviation [min, max] over the seeds that finished; "
+             "(the same packings and rocks). Mean ± standard deviation (coefficient of variation) [min, max] over "
+             "the seeds that finished; "
              "wall time per run on the 2-core machine, two runs at a time.", ""]
     for scene in SCENES:
         runs = [r for r in data["runs"].values() if r["scene"] == scene]
@@ -80,9 +81,10 @@ def render(data: dict) -> None:
                 vals = [r["wall_time_s"] if resp == "wall_time_s" else r["responses"].get(resp)
                         for r in runs if r["model"] == model and r["status"] == "ok"]
                 vals = np.array([v for v in vals if v is not None], float)
-                cells.append("%.4g ± %.2g [%.4g, %.4g] (n=%d)" % (vals.mean(), vals.std(ddof=1) if len(vals) > 1
-                                                                   else float("nan"), vals.min(), vals.max(),
-                                                                   len(vals)) if len(vals) else "-")
+                sd = vals.std(ddof=1) if len(vals) > 1 else float("nan")
+                cv = 100.0 * sd / abs(vals.mean()) if len(vals) > 1 and vals.mean() else float("nan")
+                cells.append("%.4g ± %.2g (cv %.0f %%) [%.4g, %.4g] (n=%d)"
+                             % (vals.mean(), sd, cv, vals.min(), vals.max(), len(vals)) if len(vals) else "-")
             lines.append(f"| {resp} | " + " | ".join(cells) + " |")
         failed = [r for r in runs if r["status"] != "ok"]
         lines += [""] + [f"- {r['model']} seed {r['seed']} failed: {r['reason']}" for r in failed] + [""]

@@ -153,7 +153,6 @@ class Bonder:
         self.bonds, self.watch = [], []
         self._calls = 0
         self._phys = JCFpmPhys if model == "jcfpm" else CohFrictPhys
-        self.made = 0
         self.events = []  # breaks: (time_s, x, y, z, mode) at the midpoint of the pair when found broken
         self._tension, self._shear = 0, 0
         self.check_s = 0.0  # wall time spent in check(), the cost of the moment criterion and the unbonding
@@ -253,7 +252,6 @@ class Bonder:
                 ph.ktw = ph.ks * rb * rb / 2.0
                 self.bonds.append([a, b, inter, f * sigma_t, f * tau_s, rb, 0.0, True])
         self.watch = [bond for bond in self.bonds if bond[6] >= WATCH]
-        self.made += len(pairs)
         return pairs
 
     def is_bond(self, ph):
