@@ -23,7 +23,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from side_by_side import run_side_by_side, split_args  # noqa: E402
+from side_by_side import command_line, run_side_by_side, write_page  # noqa: E402
 
 RESULTS = ROOT / "bench" / "results" / "bond_models.json"
 PAGE = ROOT / "docs" / "benchmarks" / "bond_models.md"
@@ -88,16 +88,11 @@ def render(data: dict) -> None:
             lines.append(f"| {resp} | " + " | ".join(cells) + " |")
         failed = [r for r in runs if r["status"] != "ok"]
         lines += [""] + [f"- {r['model']} seed {r['seed']} failed: {r['reason']}" for r in failed] + [""]
-    PAGE.parent.mkdir(parents=True, exist_ok=True)
-    PAGE.write_text("\n".join(lines).rstrip() + "\n")
-    print(f"wrote {PAGE}")
+    write_page(PAGE, lines)
 
 
 if __name__ == "__main__":
-    words, common, per = split_args(sys.argv[1:])
-    if words[:1] == ["render"]:
-        render(json.loads(RESULTS.read_text()))
-        sys.exit(0)
+    words, common, per = command_line(sys.argv[1:], RESULTS, render)
     seeds = [int(float(s)) for s in str(common.pop("seeds", "1,2,3,4,5")).split(",")]
     workdir = common.pop("workdir", None)
     main(words[0] if words else "default", seeds, common, per, workdir)

@@ -20,8 +20,8 @@ from dem_cal.trying import parse_sets, scene_params, try_scene  # noqa: E402
 
 
 def run_side_by_side(scene: str, variants: dict[str, tuple], seed: int = 1, timeout_s: float = 7200.0,
-                     workdir: str | Path | None = None) -> dict[str, dict]:
-    """{name: (level, params) or (level, params, seed)} -> {name: the run's outcome}, two runs at once, in the
+                     workdir: str | Path | None = None, jobs: int = 2) -> dict[str, dict]:
+    """{name: (level, params) or (level, params, seed)} -> {name: the run's outcome}, ``jobs`` runs at once, in the
     order given (put the longest first, so the two cores finish together).  Each outcome says when the run
     ran (``ran_from``/``ran_to``, epoch s), whether it was read back from ``workdir`` (``reused``) and the code
     it ran (``scene_hash``)."""
@@ -41,7 +41,7 @@ def run_side_by_side(scene: str, variants: dict[str, tuple], seed: int = 1, time
                    scene_hash=decl.code_hash())
         return out
 
-    with ThreadPoolExecutor(2) as pool:
+    with ThreadPoolExecutor(jobs) as pool:
         return dict(zip(variants, pool.map(one, variants)))
 
 
@@ -77,4 +77,20 @@ def split_args(args: list[str]) -> tuple[list[str], dict, dict[str, dict]]:
         if "=" in a and ":" in a.split("=", 1)[0]:
             label, pair = a.split(":", 1)
             per.setdefault(label, {}).update(parse_sets([pair]))
+    return words, common, per
+
+
+def write_page(page: Path, lines: list[str]) -> None:
+    """A benchmark's Markdown page from its lines."""
+    page.parent.mkdir(parents=True, exist_ok=True)
+    page.write_text("\n".join(lines).rstrip() + "\n")
+    print(f"wrote {page}")
+
+
+def command_line(args: list[str], results: Path, render) -> tuple[list[str], dict, dict[str, dict]]:
+    """``split_args`` of a benchmark's command line; ``render`` alone rewrites its page from ``results``."""
+    words, common, per = split_args(args)
+    if words[:1] == ["render"]:
+        render(json.loads(results.read_text()))
+        sys.exit(0)
     return words, common, per

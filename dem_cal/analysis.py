@@ -87,6 +87,8 @@ def screen(study: Study) -> dict:
         per_condition = {}
         active: set[str] = set()
         for condition, rows in frame.groupby("condition"):
+            if not study.measures(condition, response):
+                continue
             rows = rows[np.isfinite(rows[response].astype(float))]
             X = rows[coded_columns(study, factors)].to_numpy(float)
             y = rows[response].to_numpy(float)
@@ -248,6 +250,8 @@ def _fit(study: Study) -> dict:
     models, skipped = {}, []
     for response in list(study.responses) + [WALL_TIME]:
         for condition in sorted(frame.condition.unique()):
+            if response != WALL_TIME and not study.measures(condition, response):
+                continue
             finite = int(np.isfinite(frame.loc[frame.condition == condition, response].astype(float)).sum())
             need = len(_terms_for(study, response, screen_result)[1]) + 1  # a linear model's terms
             if finite < need:  # the other runs of this condition failed: no surrogate, the report still comes

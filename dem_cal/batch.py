@@ -102,7 +102,7 @@ def run(study: Study, plans: Iterable[str] | None = None, retry_failed: bool = F
         emit("start", {"todo": len(todo), "total": len(wanted), "jobs": jobs, "skipped": skipped,
                        "ingested": ingested, "dashboard": getattr(executor, "dashboard", None)})
         cache = study.study_dir / "cache"
-        script = str(study.scene.script)
+        scripts = {s.name: str(s.script) for s in study.scenes}
         pending: dict[Future, dict] = {}
 
         def submit(row: dict) -> None:
@@ -115,7 +115,8 @@ def run(study: Study, plans: Iterable[str] | None = None, retry_failed: bool = F
                 pending[failed] = row
                 return
             store.mark_running(row["run_id"])
-            future = executor.submit(execute_run, str(rd), script, ex["threads_per_job"], ex["timeout_s"], str(cache))
+            future = executor.submit(execute_run, str(rd), scripts[row["scene"]], ex["threads_per_job"],
+                                     ex["timeout_s"], str(cache))
             pending[future] = row
 
         try:

@@ -43,7 +43,7 @@ def _target_pairs(study: Study, holdout: bool = False) -> list[tuple]:
         raise StageOrderError(f"{study.path}: calibration needs 'targets' (lab values) in the study file.")
     names = [c.name for c in (study.conditions if holdout else study.design_conditions)]
     return [(t, c) for t in study.targets if holdout or t.calibrate
-            for c in ([t.condition] if t.condition else names) if c in names]
+            for c in ([t.condition] if t.condition else names) if c in names and study.measures(c, t.response)]
 
 
 class Objectives:
@@ -63,7 +63,8 @@ class Objectives:
         cal = study.calibration
         if cal["second_objective"]:
             needed |= {(r, c) for r in (WALL_TIME, "broken_bond_fraction") for c in [p[1] for p in self.pairs]}
-        needed |= {(c["response"], cond) for c in cal["constraints"] for cond in [p[1] for p in self.pairs]}
+        needed |= {(c["response"], cond) for c in cal["constraints"] for cond in [p[1] for p in self.pairs]
+                   if study.measures(cond, c["response"])}
         threshold = study.surrogate["q2_threshold"]
         for response, condition in sorted(needed):
             q2 = fitted["models"][f"{response}@{condition}"]["q2"]
@@ -92,7 +93,7 @@ class Objectives:
     def penalty(self, X: np.ndarray) -> np.ndarray:
         total = np.zeros(len(X))
         for con in self.study.calibration["constraints"]:
-            for _, c in self.pairs:
+            for c in [c for _, c in self.pairs if self.study.measures(c, con["response"])]:
                 excess = self.predict(con["response"], c, X) - con["max"]
                 total += PENALTY * np.clip(excess / max(abs(con["max"]), 1e-12), 0, None)
         return total
@@ -176,13 +177,13 @@ def _stage_plan(study: Study, name: str, family: str, points: list[tuple[str, di
 
     With ``holdout`` (verification) the held-out conditions run too.
     """
-    scene_hash = study.scene.code_hash()
+    hashes = study.code_hashes()
     rows, jobs, runs = [], [], {}
     for p, (kind, coded, values) in enumerate(points):
         rows.append({"point": p, "kind": kind, "coded": coded, "natural": values})
         for condition in (study.conditions if holdout else study.design_conditions):
             for rep in range(replicates):
-                spec = run_spec(study, values, condition, rep, scene_hash)
+                spec = run_spec(study, values, condition, rep, hashes)
                 jobs.append((p, condition.name, rep, spec["run_id"]))
                 runs[spec["run_id"]] = spec
     with Store(study.study_dir / "store.sqlite") as store:

@@ -69,12 +69,14 @@ class PlannedPlan:
     runs: list[dict]
 
 
-def run_spec(study: Study, values: dict, condition, replicate: int, scene_hash: str) -> dict:
-    """The run of a job: scene defaults < fidelity < fixed < condition < factor values; seed + replicate."""
-    params = {**study.scene.defaults(study.fidelity), **study.fixed, **condition.values, **values}
+def run_spec(study: Study, values: dict, condition, replicate: int, hashes: dict[str, str]) -> dict:
+    """The run of a job in its condition's scene: scene defaults < fidelity < fixed < condition < factor
+    values; seed + replicate.  ``hashes``: scene name -> code hash (``Study.code_hashes``)."""
+    scene = study.scene_of(condition)
+    params = {**scene.defaults(study.fidelity), **study.fixed_for(scene), **condition.values, **values}
     seed = study.seed + replicate
-    rid = scene_run_id(study.scene, scene_hash, params, seed, study.fidelity)
-    return {"run_id": rid, "scene": study.scene.name, "scene_hash": scene_hash, "params": params, "seed": seed,
+    rid = scene_run_id(scene, hashes[scene.name], params, seed, study.fidelity)
+    return {"run_id": rid, "scene": scene.name, "scene_hash": hashes[scene.name], "params": params, "seed": seed,
             "fidelity": study.fidelity}
 
 
@@ -104,8 +106,7 @@ def expand(study: Study, active: list[str] | None = None) -> list[PlannedPlan]:
     """
     source = str(study.path)
     space = factor_space(study)
-    scene = study.scene
-    scene_hash = scene.code_hash()
+    hashes = study.code_hashes()
     designs: dict[str, doe.Design] = {}
     out = []
     for i, spec in enumerate(study.plans):
@@ -129,18 +130,19 @@ def expand(study: Study, active: list[str] | None = None) -> list[PlannedPlan]:
             # a point repeated in a plan (CCD centre points) is a seed replicate, not the same run again
             repeat = repeats.get(tuple(coded_row.round(12)), 0)
             repeats[tuple(coded_row.round(12))] = repeat + 1
-            for name, value in values.items():
-                param = scene.parameters[name]
-                if not param.minimum <= value <= param.maximum:
-                    raise StudyError(source, f"plans[{i}]", f"{kind} point {p} of plan {spec['name']!r} puts "
-                                     f"{name!r} at {value:.6g} {param.unit}, outside the scene's allowed range "
-                                     f"[{param.minimum:g}, {param.maximum:g}]. Use face: inscribed or faced, or "
-                                     f"narrow the factor's bounds.")
+            for scene in study.scenes:
+                for name, value in values.items():
+                    param = scene.parameters[name]
+                    if not param.minimum <= value <= param.maximum:
+                        raise StudyError(source, f"plans[{i}]", f"{kind} point {p} of plan {spec['name']!r} puts "
+                                         f"{name!r} at {value:.6g} {param.unit}, outside the allowed range of "
+                                         f"scene {scene.name!r}, [{param.minimum:g}, {param.maximum:g}]. Use face: "
+                                         "inscribed or faced, or narrow the factor's bounds.")
             points.append({"point": p, "kind": kind, "coded": dict(zip(space.names, coded_row.tolist())),
                            "natural": values})
             for condition in study.design_conditions:
                 for rep in range(study.replicates):
-                    spec_run = run_spec(study, values, condition, rep + repeat * study.replicates, scene_hash)
+                    spec_run = run_spec(study, values, condition, rep + repeat * study.replicates, hashes)
                     jobs.append((p, condition.name, rep, spec_run["run_id"]))
                     runs[spec_run["run_id"]] = spec_run
         out.append(PlannedPlan(spec["name"], design, points, jobs, list(runs.values())))

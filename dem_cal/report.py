@@ -194,8 +194,16 @@ def _predicted_measured(fig_set: _Figures, val: dict) -> None:
 
 
 def _curves(fig_set: _Figures, study: Study, rows: pd.DataFrame, caption: str) -> None:
-    """The series the scene declares as plots (``plots`` in its JSON), one line (per group) per run."""
-    plots = study.scene.plots
+    """The series the scene declares as plots (``plots`` in its JSON), one line (per group) per run; a figure
+    per scene of the study."""
+    for scene in study.scenes:
+        mine = rows[[study.scene_of(c) is scene for c in rows.condition]] if len(rows) else rows
+        _scene_curves(fig_set, study, scene.plots, mine, caption if len(study.scenes) == 1 else
+                      f"{caption} ({scene.name})", "curves" if scene is study.scene else f"curves_{scene.name}")
+
+
+def _scene_curves(fig_set: _Figures, study: Study, plots: dict, rows: pd.DataFrame, caption: str,
+                  name_of_figure: str) -> None:
     if rows.empty or not plots:
         return
     fig, axes = plt.subplots(1, len(plots), figsize=(4.5 * len(plots), 3.3), squeeze=False)
@@ -223,7 +231,7 @@ def _curves(fig_set: _Figures, study: Study, rows: pd.DataFrame, caption: str) -
         for ax in axes[0]:
             ax.legend(fontsize=6)
             ax.tick_params(labelsize=7)
-        fig_set.add(fig, "curves", caption)
+        fig_set.add(fig, name_of_figure, caption)
     else:
         plt.close(fig)
 
@@ -231,10 +239,11 @@ def _curves(fig_set: _Figures, study: Study, rows: pd.DataFrame, caption: str) -
 def _maps(fig_set: _Figures, study: Study, row: pd.Series) -> None:
     """The scene's declared heat maps (``maps`` in its JSON) of one run, a panel per group value."""
     path = run_dir_of(study, row.run_id) / "series.csv"
-    if not study.scene.maps or not path.exists():
+    maps = study.scene_of(row.condition).maps
+    if not maps or not path.exists():
         return
     s = pd.read_csv(path)
-    for name, (x, y, value, *group) in study.scene.maps.items():
+    for name, (x, y, value, *group) in maps.items():
         part = s[s.series == name]
         if part.empty:
             continue
@@ -430,7 +439,7 @@ def report(study: Study) -> Path:
         plans = store.plans()
     frame = results_frame(study)
     sections = [f"<h1>dem-cal report: {html.escape(study.name)}</h1>",
-                f"<p>Scene <b>{study.scene.name}</b> at fidelity <b>{study.fidelity}</b>; "
+                f"<p>Scene <b>{', '.join(s.name for s in study.scenes)}</b> at fidelity <b>{study.fidelity}</b>; "
                 f"{len(frame)} jobs, {int((frame.status == 'ok').sum()) if len(frame) else 0} finished ok.</p>",
                 "<h2>Design and responses</h2>"]
     sections.append(_table(pd.DataFrame([{"plan": p["plan"], "family": p["family"], "factors": ", ".join(p["factors"]),

@@ -72,6 +72,9 @@ STUDY_SCHEMA: dict[str, Any] = {
             "description": "operating settings; every design point runs at every condition (but the held-out ones)",
             "items": {"type": "object", "properties": {
                 "name": {"type": "string", "pattern": NAME},
+                "scene": {"type": "string", "description": "the scene this condition runs (default: the study's "
+                          "scene): one study calibrates shared factors on several tests, e.g. a Brazilian disc "
+                          "and a UCS cylinder"},
                 "holdout": {"type": "boolean", "default": False,
                             "description": "a held-out test: not in the design plans nor in the calibration; "
                                            "verification runs predict it and its targets are checked"}},
@@ -274,6 +277,7 @@ class Condition:
     name: str
     values: dict[str, float]
     holdout: bool = False
+    scene: SceneDeclaration | None = None  # the scene the condition runs; None: the study's scene
 
 
 @dataclass(frozen=True)
@@ -309,6 +313,31 @@ class Study:
     surrogate: dict = field(default_factory=dict)
     calibration: dict = field(default_factory=dict)
     raw: dict = field(repr=False, default_factory=dict)
+
+    @property
+    def scenes(self) -> list[SceneDeclaration]:
+        """The scenes the study runs: its own, then any other a condition names."""
+        out = {self.scene.name: self.scene}
+        for c in self.conditions:
+            out.setdefault(self.scene_of(c).name, self.scene_of(c))
+        return list(out.values())
+
+    def scene_of(self, condition: "Condition | str") -> SceneDeclaration:
+        if isinstance(condition, str):
+            condition = next(c for c in self.conditions if c.name == condition)
+        return condition.scene or self.scene
+
+    def code_hashes(self) -> dict[str, str]:
+        """Scene name -> the hash of its code, for the run ids."""
+        return {s.name: s.code_hash() for s in self.scenes}
+
+    def fixed_for(self, scene: SceneDeclaration) -> dict[str, float]:
+        """The fixed values that are parameters of ``scene`` (a study of several scenes fixes each its own)."""
+        return {k: v for k, v in self.fixed.items() if k in scene.parameters}
+
+    def measures(self, condition: "Condition | str", response: str) -> bool:
+        """Whether the scene of ``condition`` has ``response`` (a disc has no UCS)."""
+        return response in self.scene_of(condition).responses
 
     @property
     def design_conditions(self) -> list[Condition]:
@@ -379,25 +408,41 @@ def load_study(path: str | os.PathLike, study_dir: str | os.PathLike | None = No
     data = read_yaml(path)
     _schema_error(source, data)
     scene = load_scene(data["scene"], source=source)
+    scenes = {scene.name: scene}
+    for i, c in enumerate(data.get("conditions") or []):
+        if "scene" in c and c["scene"] not in scenes:
+            try:
+                scenes[c["scene"]] = load_scene(c["scene"], source=source)
+            except StudyError as exc:
+                raise StudyError(source, f"conditions[{i}].scene", exc.reason) from None
     fidelity = data.get("fidelity", "default")
-    if fidelity not in scene.fidelity:
-        raise StudyError(source, "fidelity", f"scene {scene.name!r} has fidelity levels "
-                         f"{sorted(scene.fidelity)}. Got {fidelity!r}.")
+    for s in scenes.values():
+        if fidelity not in s.fidelity:
+            raise StudyError(source, "fidelity", f"scene {s.name!r} has fidelity levels "
+                             f"{sorted(s.fidelity)}. Got {fidelity!r}.")
 
-    def param(name: str, key: str):
-        if name not in scene.parameters:
-            raise StudyError(source, key, f"{name!r} is not a parameter of scene {scene.name!r}. "
-                             f"Known: {', '.join(sorted(scene.parameters))}.")
-        return scene.parameters[name]
+    def param(name: str, key: str, among=None):
+        """The parameter ``name`` of every scene in ``among`` (default: the study's own scene)."""
+        found = None
+        for s in among or [scene]:
+            if name not in s.parameters:
+                raise StudyError(source, key, f"{name!r} is not a parameter of scene {s.name!r}. "
+                                 f"Known: {', '.join(sorted(s.parameters))}.")
+            found = found or s.parameters[name]
+        return found
 
     fixed = {}
     for name, value in (data.get("fixed") or {}).items():
-        fixed[name] = param(name, f"fixed.{name}").check(value, source, f"fixed.{name}", path.parent)
+        having = [s for s in scenes.values() if name in s.parameters]
+        for s in having:
+            fixed[name] = s.parameters[name].check(value, source, f"fixed.{name}", path.parent)
+        if not having:
+            param(name, f"fixed.{name}")
 
     factors: list[Factor] = []
     for i, f in enumerate(data["factors"]):
         key = f"factors[{i}]"
-        p = param(f["name"], key + ".name")
+        p = param(f["name"], key + ".name", scenes.values())  # a factor is shared by every test of the study
         if not p.numeric:
             raise StudyError(source, key + ".name", f"{f['name']!r} is a {p.kind}, not a number: it can be fixed or "
                              "a condition, not a factor.")
@@ -421,30 +466,33 @@ def load_study(path: str | os.PathLike, study_dir: str | os.PathLike | None = No
     for i, c in enumerate(data.get("conditions") or [{}]):
         key = f"conditions[{i}]"
         values = {}
+        own = scenes[c.get("scene", scene.name)]
         for name, value in c.items():
-            if name in ("name", "holdout"):
+            if name in ("name", "holdout", "scene"):
                 continue
-            p = param(name, f"{key}.{name}")
+            p = param(name, f"{key}.{name}", [own])
             if name in factor_names:
                 raise StudyError(source, f"{key}.{name}", f"{name!r} is a factor and cannot also be a condition.")
             values[name] = p.check(value, source, f"{key}.{name}", path.parent)
         cname = c.get("name", f"c{i}")
         if any(x.name == cname for x in conditions):
             raise StudyError(source, key + ".name", f"condition name {cname!r} is used twice.")
-        conditions.append(Condition(cname, values, bool(c.get("holdout", False))))
+        conditions.append(Condition(cname, values, bool(c.get("holdout", False)), None if own is scene else own))
     if conditions and all(c.holdout for c in conditions):
         raise StudyError(source, "conditions", "every condition is held out: the design needs at least one.")
 
-    responses = data.get("responses") or sorted(scene.responses)
+    measured = {r: d for s in scenes.values() for r, d in s.responses.items()}
+    responses = data.get("responses") or sorted(measured)
     for i, r in enumerate(responses):
-        if r not in scene.responses:
-            raise StudyError(source, f"responses[{i}]", f"{r!r} is not a response of scene {scene.name!r}. "
-                             f"Known: {', '.join(sorted(scene.responses))}.")
+        if r not in measured:
+            names = " or ".join(repr(s) for s in scenes)
+            raise StudyError(source, f"responses[{i}]", f"{r!r} is not a response of scene {names}. "
+                             f"Known: {', '.join(sorted(measured))}.")
 
     plans = _check_plans(source, data["plans"], [f.name for f in factors])
     executor = _check_executor(data.get("executor") or {})
     targets = [target for i, t in enumerate(data.get("targets") or [])
-               for target in _load_targets(source, path.parent, i, t, responses, conditions)]
+               for target in _load_targets(source, path.parent, i, t, responses, conditions, scene)]
     if targets and not any(t.calibrate for t in targets):
         raise StudyError(source, "targets", "every target has 'calibrate: false': at least one must be calibrated on.")
     screening = {"plan": None, "level": 0.95, "min_active": 2, **(data.get("screening") or {})}
@@ -624,7 +672,7 @@ def with_executor(study: "Study", override: str | None, dashboard: bool = False)
 
 
 def _load_targets(source: str, base: Path, i: int, t: dict, responses: list[str],
-                  conditions: list[Condition]) -> list[Target]:
+                  conditions: list[Condition], scene: SceneDeclaration) -> list[Target]:
     """One target, or one per condition with ``per_condition`` (a lab file with a row per regime)."""
     key = f"targets[{i}]"
     if t["response"] not in responses:
@@ -632,6 +680,10 @@ def _load_targets(source: str, base: Path, i: int, t: dict, responses: list[str]
     if "condition" in t and t["condition"] not in {c.name for c in conditions}:
         raise StudyError(source, key + ".condition", f"{t['condition']!r} is not a condition name. "
                          f"Known: {[c.name for c in conditions]}.")
+    at = [c for c in conditions if t.get("condition") in (None, c.name)]
+    if not any(t["response"] in (c.scene or scene).responses for c in at):
+        raise StudyError(source, key + ".response", f"no condition it applies to measures {t['response']!r}: "
+                         f"their scenes are {sorted({(c.scene or scene).name for c in at})}.")
     unit = t.get("unit", "-")
     if unit not in UNIT_FACTORS:
         raise StudyError(source, key + ".unit", f"unknown unit {unit!r}. Known: {', '.join(sorted(UNIT_FACTORS))}.")

@@ -91,7 +91,7 @@ def test_ccd_axial_points_outside_the_scene_range_are_refused_at_plan_time(tmp_p
     study = brazilian_study(factors=[{"name": "stiffness_ratio", "low": 0.02, "high": 0.9, "unit": "-"},
                                      {"name": "damping", "low": 0.1, "high": 0.5, "unit": "-"}],
                             plans=[{"name": "c", "design": "central_composite", "alpha": "rotatable"}])
-    with pytest.raises(StudyError, match="outside the scene's allowed range.*inscribed or faced"):
+    with pytest.raises(StudyError, match="outside the allowed range of scene 'brazilian'.*inscribed or faced"):
         expand(load_study(write_study(tmp_path, study)))
 
 

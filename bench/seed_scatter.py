@@ -1,0 +1,111 @@
+"""Seed scatter of the specimen tests: how far apart packings of one specimen land, per resolution.
+
+Run from the project root:  .venv/bin/python bench/seed_scatter.py [seeds=1,2,3,4,5] [jobs=2] [workdir=DIR]
+                            [scenes=brazilian,ucs] [models=jcfpm,moment] [levels=test,default,fine]
+                            [LABEL:NAME=VALUE ...]
+(``LABEL:NAME=VALUE`` adds a row: the ``default`` level with NAME set, e.g. ``r0.8mm:particle_radius_m=0.0008``)
+
+One packing is one specimen.  For the Brazilian disc and the UCS cylinder, each bond model, every fidelity
+level (and any added row) and every seed, this runs the scene at its default parameters (real YADE, ``jobs``
+runs at a time) and writes bench/results/seed_scatter.json; then docs/benchmarks/seed_scatter.md: per row the
+particle count, the mean and coefficient of variation over the seeds of the strength and stiffness
+responses, and the wall time per run.  ``render`` alone rewrites the page from the JSON.
+"""
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from side_by_side import command_line, run_side_by_side, write_page  # noqa: E402
+
+RESULTS = ROOT / "bench" / "results" / "seed_scatter.json"
+PAGE = ROOT / "docs" / "benchmarks" / "seed_scatter.md"
+RESPONSES = {"brazilian": ["tensile_strength_Pa", "stiffness_N_m", "apparent_young_modulus_Pa"],
+             "ucs": ["ucs_Pa", "specimen_young_modulus_Pa", "specimen_poisson_ratio"]}
+CV_TARGET = 0.05  # the default level's CV(sigma_t) the calibration can live with (a tenth of a 10 % band's width)
+
+
+def main(seeds: list[int], jobs: int, scenes: list[str], models: list[str], rows: dict[str, tuple[str, dict]],
+         workdir: str | None) -> None:
+    data = json.loads(RESULTS.read_text()) if RESULTS.exists() else {"runs": {}}
+    for scene in scenes:
+        variants = {f"{scene}/{model}/{label}/{seed}": (level, {**sets, "bond_model": model}, seed)
+                    for label, (level, sets) in reversed(list(rows.items())) for model in models for seed in seeds}
+        out = run_side_by_side(scene, variants, workdir=Path(workdir) / scene if workdir else None, jobs=jobs)
+        for name, o in out.items():
+            _, model, label, seed = name.split("/")
+            resp = o.get("responses", {})
+            data["runs"][name] = {"scene": scene, "model": model, "row": label, "level": rows[label][0],
+                                  "sets": rows[label][1], "seed": int(seed), "status": o["status"],
+                                  "reason": (o.get("reason") or "")[-300:],
+                                  "responses": {r: resp.get(r) for r in RESPONSES[scene] + ["particle_count"]},
+                                  "wall_time_s": o.get("bench_wall_s") if not o.get("reused") else
+                                  o.get("ran_to", 0) - o.get("ran_from", 0)}
+    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True,
+                            text=True).stdout.strip()
+    data.update(date=time.strftime("%Y-%m-%d"), commit=commit, jobs=jobs)
+    RESULTS.parent.mkdir(parents=True, exist_ok=True)
+    RESULTS.write_text(json.dumps(data, indent=1) + "\n")
+    print(f"wrote {RESULTS}")
+    render(data)
+
+
+def spread(values: list) -> tuple[float, float, int]:
+    """(mean, coefficient of variation, n) of the finite values."""
+    v = np.array([x for x in values if x is not None and np.isfinite(x)], float)
+    if len(v) < 2:
+        return (float(v.mean()) if len(v) else float("nan")), float("nan"), len(v)
+    return float(v.mean()), float(v.std(ddof=1) / abs(v.mean())), len(v)
+
+
+def render(data: dict) -> None:
+    """docs/benchmarks/seed_scatter.md from the benchmark's JSON."""
+    runs = list(data["runs"].values())
+    lines = ["# Seed scatter of the specimen tests", "",
+             f"Written by `bench/seed_scatter.py` on {data['date']} at commit `{data['commit']}`. Each row runs "
+             "the scene at its default parameters on every seed (each seed is another packing: another specimen) "
+             "and gives the mean and the coefficient of variation (sample standard deviation over mean) over the "
+             f"seeds that finished; wall time per run with {data['jobs']} run(s) at a time on the 2-core machine. "
+             f"Target: CV(σt) <= {CV_TARGET:.0%} at the Brazilian `default` level.", ""]
+    for scene in RESPONSES:
+        mine = [r for r in runs if r["scene"] == scene]
+        if not mine:
+            continue
+        head = " | ".join(f"{r} mean | {r} CV" for r in RESPONSES[scene])
+        lines += [f"## {scene}", "", f"| bond model | row | settings | seeds | particles | {head} | wall s/run |",
+                  "|---|---|---|---|---|" + "---|---|" * len(RESPONSES[scene]) + "---|"]
+        keys = sorted({(r["model"], r["row"]) for r in mine},
+                      key=lambda k: (k[0], np.nanmean([r["responses"]["particle_count"] or np.nan for r in mine
+                                                        if (r["model"], r["row"]) == k and r["status"] == "ok"])))
+        for model, row in keys:
+            ok = [r for r in mine if (r["model"], r["row"]) == (model, row) and r["status"] == "ok"]
+            sel = [r for r in mine if (r["model"], r["row"]) == (model, row)]
+            sets = ", ".join(f"{k}={v}" for k, v in sel[0]["sets"].items() if k != "bond_model") or "-"
+            cells = []
+            for resp in RESPONSES[scene]:
+                m, cv, _ = spread([r["responses"][resp] for r in ok])
+                cells.append(f"{m:.4g} | {cv:.1%}")
+            n = f"{len(ok)}/{len(sel)}"
+            parts, _, _ = spread([r["responses"]["particle_count"] for r in ok])
+            wall, _, _ = spread([r["wall_time_s"] for r in ok])
+            lines.append(f"| {model} | {sel[0]['level'] if row == sel[0]['level'] else row} | {sets} | {n} | "
+                         f"{parts:.0f} | " + " | ".join(cells) + f" | {wall:.0f} |")
+        failed = [r for r in mine if r["status"] != "ok"]
+        lines += [""] + [f"- {r['model']} {r['row']} seed {r['seed']} failed: {r['reason']}" for r in failed] + [""]
+    write_page(PAGE, lines)
+
+
+if __name__ == "__main__":
+    words, common, per = command_line(sys.argv[1:], RESULTS, render)
+    listed = {k: str(common.pop(k, d)).split(",") for k, d in
+              (("seeds", "1,2,3,4,5"), ("scenes", "brazilian,ucs"), ("models", "jcfpm,moment"),
+               ("levels", "test,default,fine"))}
+    rows = {lv: (lv, {}) for lv in listed["levels"] if lv}
+    rows.update({label: ("default", sets) for label, sets in per.items()})
+    main([int(float(s)) for s in listed["seeds"]], int(common.pop("jobs", 2)), listed["scenes"], listed["models"],
+         rows, common.pop("workdir", None))
