@@ -2,6 +2,7 @@
 import json
 import math
 
+import pandas as pd
 import pytest
 
 from conftest import brazilian_study, requires_yade, write_study
@@ -62,17 +63,27 @@ def test_stiffness_and_apparent_modulus_rise_with_young_modulus(factorial):
         assert e_high > 1.5 * e_low, (e_low, e_high)
 
 
-def test_one_thread_runs_are_deterministic(factorial, tmp_path):
+def test_one_thread_runs_are_deterministic_and_a_series_is_its_specimens(factorial, tmp_path):
+    """A run of two specimens: the first is the factorial's run again, bit for bit; the second is what a fresh
+    process gives at its seed (nothing of the first survives the reset); responses are their mean."""
     study, _, frame = factorial
-    again = load_study(write_study(tmp_path, brazilian_study(plans=[{"name": "ff", "design": "full_factorial"}])))
     first = frame.iloc[0]
     from dem_cal.runner import execute_run, write_params
 
-    row = {"run_id": first.run_id, "scene": "brazilian", "scene_hash": again.scene.code_hash(), "seed": 3,
-           "fidelity": "test", "params": json.loads((run_dir_of(study, first.run_id) / "params.json").read_text())["params"]}
-    rd = tmp_path / "repeat"
-    write_params(rd, row)
-    out = execute_run(rd, again.scene.script, threads=1, timeout_s=300, cache_dir=tmp_path / "cache")
-    assert out["status"] == "ok"
-    assert out["responses"]["peak_force_N"] == first.peak_force_N
-    assert out["responses"]["stiffness_N_m"] == first.stiffness_N_m
+    params = json.loads((run_dir_of(study, first.run_id) / "params.json").read_text())["params"]
+    outs = []
+    for k, (seed, specimens) in enumerate(((3, 2), (3 + 7919, 1))):
+        row = {"run_id": f"r{k}", "scene": "brazilian", "scene_hash": study.scene.code_hash(), "seed": seed,
+               "fidelity": "test", "params": {**params, "specimens": specimens}}
+        write_params(tmp_path / row["run_id"], row)
+        outs.append(execute_run(tmp_path / row["run_id"], study.scene.script, threads=1, timeout_s=300,
+                                cache_dir=tmp_path / "cache"))
+        assert outs[-1]["status"] == "ok", outs[-1].get("reason")
+    series = pd.read_csv(tmp_path / "r0" / "series.csv")
+    peaks = series[series.series == "force_displacement"].groupby("specimen").force_N.max()
+    assert peaks[0] == first.peak_force_N and peaks[1] == outs[1]["responses"]["peak_force_N"]
+    sigma = 2 * peaks.to_numpy() / (math.pi * 0.04 * 0.012)
+    r = outs[0]["responses"]
+    assert r["tensile_strength_Pa"] == pytest.approx(sigma.mean(), rel=1e-12)
+    assert r["tensile_strength_cv"] == pytest.approx(sigma.std(ddof=1) / sigma.mean(), rel=1e-9)
+    assert outs[0]["diagnostics"]["specimens"] == 2

@@ -80,6 +80,11 @@ def crack_checks(events, radius):
 
 
 def simulate(ctx):
+    return specimen.specimen_series(ctx, lambda seed: test_disc(ctx, seed), "tensile_strength_Pa")
+
+
+def test_disc(ctx, seed):
+    """One disc, packed and bonded with ``seed``, loaded to failure."""
     p = ctx.params
     radius = p["diameter_m"] / 2.0
     half_t = p["thickness_m"] / 2.0
@@ -89,8 +94,8 @@ def simulate(ctx):
     sp, cached = specimen.dense_packing(ctx, {"scene": "brazilian", "diameter_m": p["diameter_m"],
                                               "thickness_m": p["thickness_m"],
                                               "flat_half_angle_rad": p["flat_half_angle_rad"]},
-                                        shape, math.pi * radius ** 2 * p["thickness_m"])
-    disc = specimen.Specimen(ctx, sp, -z_flat, z_flat, 4 * radius)
+                                        shape, math.pi * radius ** 2 * p["thickness_m"], seed)
+    disc = specimen.Specimen(ctx, sp, -z_flat, z_flat, 4 * radius, seed)
     r_mean = disc.r_mean
     # particles at both ends of the horizontal diameter measure its expansion
     band = max(1.5 * r_mean, 0.2 * radius)

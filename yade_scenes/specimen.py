@@ -36,20 +36,52 @@ def packing_cell_spheres(volume_m3, particle_radius_m):
     return int(min(2000, max(500, estimate)))
 
 
-def dense_packing(ctx, key, shape, volume_m3):
+def dense_packing(ctx, key, shape, volume_m3, seed):
     """(SpherePack, was cached) of ``shape`` (a YADE predicate), cached under ``key`` and the seed."""
     from yade import pack
 
     p = ctx.params
     key = {**key, "particle_radius_m": p["particle_radius_m"], "radius_spread": p["radius_spread"],
-           "seed": ctx.seed, "cell_spheres": packing_cell_spheres(volume_m3, p["particle_radius_m"])}
+           "seed": seed, "cell_spheres": packing_cell_spheres(volume_m3, p["particle_radius_m"])}
 
     def build():
         return pack.randomDensePack(shape, radius=p["particle_radius_m"], rRelFuzz=p["radius_spread"],
-                                    spheresInCell=key["cell_spheres"], returnSpherePack=True, seed=ctx.seed + 1)
+                                    spheresInCell=key["cell_spheres"], returnSpherePack=True, seed=seed + 1)
 
     with ctx.timer("packing_s"):
         return scene_kit.cached_pack(key, build)
+
+
+SPECIMEN_SEED_STEP = 7919  # specimen k of a run with seed s is packed with seed s + k * SPECIMEN_SEED_STEP
+
+
+def specimen_series(ctx, test, strength):
+    """A lab test series: ``test(seed)`` on ``specimens`` packings, combined as a lab reports them.
+
+    Specimen k is packed and bonded with seed ``ctx.seed + k * SPECIMEN_SEED_STEP`` (k = 0: the run's
+    seed).  Each response is the mean over the specimens, ``<strength>_cv`` (the strength response's
+    name without its unit) the coefficient of variation between them (NaN for one specimen); each series
+    gains a ``specimen`` column; a diagnostic that differs between specimens becomes their list.  A
+    specimen that fails fails the run.
+    """
+    outs, series = [], {}
+    for k in range(int(ctx.params["specimens"])):
+        if k:
+            O.reset()
+        ctx.series = {}
+        outs.append(test(ctx.seed + k * SPECIMEN_SEED_STEP))
+        for name, (columns, rows) in ctx.series.items():
+            series.setdefault(name, (list(columns) + ["specimen"], []))[1].extend(tuple(r) + (k,) for r in rows)
+    ctx.series = series
+    responses = {name: float(np.mean([o["responses"][name] for o in outs])) for name in outs[0]["responses"]}
+    values = np.array([o["responses"][strength] for o in outs], float)
+    responses[strength.rsplit("_", 1)[0] + "_cv"] = (float(values.std(ddof=1) / abs(values.mean()))
+                                                    if len(values) > 1 else float("nan"))
+    diagnostics = {}
+    for name in outs[0]["diagnostics"]:
+        seen = [o["diagnostics"].get(name) for o in outs]
+        diagnostics[name] = seen[0] if all(v == seen[0] for v in seen) else seen
+    return {"responses": responses, "diagnostics": {**diagnostics, "specimens": len(outs)}}
 
 
 def linear_slope(x, y, lo, hi):
@@ -65,7 +97,7 @@ def linear_slope(x, y, lo, hi):
 class Specimen:
     """A packing bonded into one specimen, gripped at z_lo and z_hi (m), ready to load along -z."""
 
-    def __init__(self, ctx, sp, z_lo, z_hi, domain_m):
+    def __init__(self, ctx, sp, z_lo, z_hi, domain_m, seed):
         from yade import utils
         from yade.wrapper import ForceResetter, FrictMat, InsertionSortCollider, InteractionLoop, NewtonIntegrator
 
@@ -100,7 +132,7 @@ class Specimen:
         O.dt = p["timestep_safety"] * utils.PWaveTimeStep()
         # bonding step: every pair within the interaction range becomes a bond
         self.bond_count = len(self.bonder.bond([[b.id for b in self.spheres]], p["bond_strength_distribution"],
-                                               p["bond_strength_cv"], np.random.default_rng(ctx.seed)))
+                                               p["bond_strength_cv"], np.random.default_rng(seed)))
         if self.bond_count == 0:
             raise SceneFailure("bad_params", "no bond formed: raise interaction_range")
         self.domain = domain_m
@@ -142,8 +174,9 @@ class Specimen:
                 stop = "post_peak_drop"
             elif d >= disp_limit_m:
                 stop = "displacement_limit"
-        self.ctx.timings["stepping_s"] = time.perf_counter() - t0
-        self.ctx.timings["bond_check_s"] = self.bonder.check_s  # part of the stepping
+        timings = self.ctx.timings  # summed over the specimens of a run
+        timings["stepping_s"] = timings.get("stepping_s", 0.0) + time.perf_counter() - t0
+        timings["bond_check_s"] = timings.get("bond_check_s", 0.0) + self.bonder.check_s  # part of the stepping
         return rows, stop
 
     def fragments(self):

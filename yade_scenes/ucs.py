@@ -62,13 +62,18 @@ def axial_crack_share(pairs):
 
 
 def simulate(ctx):
+    return specimen.specimen_series(ctx, lambda seed: test_cylinder(ctx, seed), "ucs_Pa")
+
+
+def test_cylinder(ctx, seed):
+    """One cylinder, packed and bonded with ``seed``, loaded to failure."""
     p = ctx.params
     radius, half_h = p["diameter_m"] / 2.0, p["height_m"] / 2.0
     shape = pack.inCylinder((0, 0, -half_h), (0, 0, half_h), radius)
     sp, cached = specimen.dense_packing(ctx, {"scene": "ucs", "diameter_m": p["diameter_m"],
                                               "height_m": p["height_m"]},
-                                        shape, math.pi * radius ** 2 * p["height_m"])
-    cyl = specimen.Specimen(ctx, sp, -half_h, half_h, 4 * p["height_m"])
+                                        shape, math.pi * radius ** 2 * p["height_m"], seed)
+    cyl = specimen.Specimen(ctx, sp, -half_h, half_h, 4 * p["height_m"], seed)
     made = set(cyl.bonder.intact())
     mantle = [b.id for b in cyl.spheres if abs(b.state.pos[2]) < p["height_m"] / 6.0
               and math.hypot(b.state.pos[0], b.state.pos[1]) > radius - 1.5 * cyl.r_mean]
