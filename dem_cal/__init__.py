@@ -6,10 +6,17 @@ The stages are plain functions taking a study first, callable without the CLI::
     study = dem_cal.load_study("examples/brazilian_granite.yaml")
     dem_cal.plan(study); dem_cal.run(study); dem_cal.export(study, "results.csv")
 """
-from dem_cal.batch import run
-from dem_cal.planning import plan
-from dem_cal.results import export, results_frame, status
-from dem_cal.study import STUDY_SCHEMA, load_study
-from dem_cal.trying import try_scene
+import importlib
 
-__all__ = ["STUDY_SCHEMA", "export", "load_study", "plan", "results_frame", "run", "status", "try_scene"]
+_API = {"run": "batch", "plan": "planning", "export": "results", "results_frame": "results", "status": "results",
+        "STUDY_SCHEMA": "study", "load_study": "study", "try_scene": "trying"}
+
+__all__ = sorted(_API)
+
+
+def __getattr__(name: str):
+    """The stage functions, imported on first use (PEP 562): ``import dem_cal.errors`` or ``dem-cal --help``
+    does not pay for pandas, scikit-learn and the designs."""
+    if name in _API:
+        return getattr(importlib.import_module(f"dem_cal.{_API[name]}"), name)
+    raise AttributeError(f"module 'dem_cal' has no attribute {name!r}")

@@ -6,6 +6,7 @@ is busy with another ``dem-cal run``.
 """
 from __future__ import annotations
 
+import importlib.util
 import json
 import sys
 from functools import wraps
@@ -13,9 +14,26 @@ from pathlib import Path
 
 import click
 
-from dem_cal import analysis, batch, calibration, planning, report as report_mod, results, study as study_mod, trying
 from dem_cal.errors import DemCalError
 from dem_cal.scenes import available_scenes, load_scene
+
+
+def _lazy(name: str):
+    """A stage module that loads on first attribute access (the standard library's LazyLoader recipe): a
+    command pays only for the stages it runs, and ``--help`` for none (pandas, scikit-learn, pymoo)."""
+    if name in sys.modules:
+        return sys.modules[name]
+    spec = importlib.util.find_spec(name)
+    spec.loader = importlib.util.LazyLoader(spec.loader)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+analysis, batch, calibration, planning, report_mod, results, study_mod, trying = (
+    _lazy(f"dem_cal.{m}") for m in ("analysis", "batch", "calibration", "planning", "report", "results", "study",
+                                    "trying"))
 
 EXIT_RUNS_FAILED = 1
 

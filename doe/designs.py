@@ -13,8 +13,20 @@ from itertools import combinations
 from typing import Sequence
 
 import numpy as np
-import pydoe
-from scipy.stats import qmc
+
+
+def _pydoe():
+    """pydoe, imported on first use: its package import loads its sensitivity analysis and scipy.stats (about
+    a second), which ``dem-cal --help`` and ``check`` do not need."""
+    import pydoe
+
+    return pydoe
+
+
+def _qmc():
+    from scipy.stats import qmc
+
+    return qmc
 
 
 @dataclass
@@ -92,7 +104,7 @@ def plackett_burman(factors: Sequence[str]) -> Design:
     other but partially aliased with two-factor interactions.
     """
     names = _check_factors(factors, 2, "Plackett-Burman")
-    coded = pydoe.pbdesign(len(names)).astype(float)
+    coded = _pydoe().pbdesign(len(names)).astype(float)
     return Design("plackett_burman", names, coded, ["factorial"] * len(coded),
                   {"resolution": 3, "aliasing": "main effects partially aliased with two-factor interactions"})
 
@@ -107,12 +119,12 @@ def fractional_factorial(factors: Sequence[str], resolution: int | None = None,
     """
     names = _check_factors(factors, 2, "fractional factorial")
     if generators:
-        coded = pydoe.fracfact(generators).astype(float)
+        coded = _pydoe().fracfact(generators).astype(float)
         if coded.shape[1] != len(names):
             raise ValueError(f"The generators {generators!r} define {coded.shape[1]} columns "
                              f"but there are {len(names)} factors.")
     else:
-        coded = pydoe.fracfact_by_res(len(names), resolution or 4).astype(float)
+        coded = _pydoe().fracfact_by_res(len(names), resolution or 4).astype(float)
     words = defining_words(coded)
     letters = _letters(len(names))
     info = {
@@ -130,7 +142,7 @@ def full_factorial(factors: Sequence[str], levels: int | Sequence[int] = 2) -> D
     lv = [levels] * len(names) if isinstance(levels, int) else list(levels)
     if len(lv) != len(names) or any(n < 2 for n in lv):
         raise ValueError(f"levels must be one int >= 2 or one per factor. Got {levels!r}.")
-    raw = pydoe.fullfact(lv)
+    raw = _pydoe().fullfact(lv)
     coded = np.column_stack([2.0 * raw[:, j] / (lv[j] - 1) - 1.0 for j in range(len(names))])
     return Design("full_factorial", names, coded, ["factorial"] * len(coded), {"levels": lv})
 
@@ -141,9 +153,9 @@ def rotatable_alpha(n_factorial_points: int) -> float:
 
 
 def _axial_and_center(k: int, alpha: float, center: int) -> tuple[np.ndarray, list[str]]:
-    star, _ = pydoe.star(k, alpha="faced")
+    star, _ = _pydoe().star(k, alpha="faced")
     axial = star * alpha
-    centers = pydoe.repeat_center(k, center) if center > 0 else np.zeros((0, k))
+    centers = _pydoe().repeat_center(k, center) if center > 0 else np.zeros((0, k))
     return np.vstack([axial, centers]), ["axial"] * len(axial) + ["center"] * len(centers)
 
 
@@ -152,7 +164,7 @@ def _alpha_value(alpha: str | float, n_factorial: int, k: int) -> float:
         if alpha == "rotatable":
             return rotatable_alpha(n_factorial)
         if alpha == "orthogonal":
-            _, value = pydoe.star(k, alpha="orthogonal", n_cube=n_factorial)
+            _, value = _pydoe().star(k, alpha="orthogonal", n_cube=n_factorial)
             return float(value)
         if alpha == "faced":
             return 1.0
@@ -173,7 +185,7 @@ def central_composite(factors: Sequence[str], face: str = "circumscribed", alpha
     """
     names = _check_factors(factors, 2, "central composite")
     k = len(names)
-    cube = pydoe.ff2n(k).astype(float)
+    cube = _pydoe().ff2n(k).astype(float)
     design = augment_to_ccd(Design("full_factorial", names, cube, ["factorial"] * len(cube)),
                             alpha=1.0 if face == "faced" else alpha, center=center)
     if face == "inscribed":
@@ -211,7 +223,7 @@ def box_behnken(factors: Sequence[str], center: int | None = None) -> Design:
     Costs 2k(k-1) edge-midpoint runs plus centres (k=3: 12 + 3).
     """
     names = _check_factors(factors, 3, "Box-Behnken")
-    coded = pydoe.bbdesign(len(names), center=center).astype(float)
+    coded = _pydoe().bbdesign(len(names), center=center).astype(float)
     kinds = ["center" if np.all(row == 0) else "factorial" for row in coded]
     return Design("box_behnken", names, coded, kinds, {"center_points": kinds.count("center")})
 
@@ -226,9 +238,9 @@ def latin_hypercube(factors: Sequence[str], n: int, seed: int = 0, optimization:
     names = _check_factors(factors, 1, "Latin hypercube")
     if int(n) < 2:
         raise ValueError(f"A Latin hypercube needs n >= 2 runs. Got {n}.")
-    sampler = qmc.LatinHypercube(d=len(names), optimization=optimization, rng=np.random.default_rng(seed))
+    sampler = _qmc().LatinHypercube(d=len(names), optimization=optimization, rng=np.random.default_rng(seed))
     unit = sampler.random(int(n))
-    info = {"seed": seed, "optimization": optimization, "centered_discrepancy": float(qmc.discrepancy(unit))}
+    info = {"seed": seed, "optimization": optimization, "centered_discrepancy": float(_qmc().discrepancy(unit))}
     return Design("latin_hypercube", names, 2.0 * unit - 1.0, ["sample"] * int(n), info)
 
 
@@ -241,7 +253,7 @@ def foldover(base: Design) -> Design:
     cube = base.two_level_part()
     if len(cube) == 0:
         raise ValueError(f"foldover needs a two-level base design; {base.family!r} has none.")
-    mirrored = pydoe.fold(cube)[len(cube):]
+    mirrored = _pydoe().fold(cube)[len(cube):]
     info = dict(base.info)
     info.update({"base_family": base.family, "base_runs": base.n_runs, "resolution": 4,
                  "aliasing": "main effects clear of two-factor interactions"})

@@ -1,5 +1,6 @@
-"""The whole method on real YADE at the test fidelity: screen -> CCD on the active factors -> fit ->
-calibrate -> verification runs -> report."""
+"""The whole method on real YADE at the test fidelity with screening: screen -> CCD on the active factors ->
+fit -> calibrate -> verification runs -> report (slow: the default tier runs the method without screening on
+two tests, tests/test_two_specimens.py, and screening on the flow device, tests/test_flow_regimes.py)."""
 import json
 
 import pytest
@@ -7,7 +8,7 @@ import pytest
 from conftest import DEM_CAL, requires_yade, write_study
 import subprocess
 
-pytestmark = [requires_yade, pytest.mark.yade]
+pytestmark = [requires_yade, pytest.mark.yade, pytest.mark.slow]
 
 STUDY = {
     "name": "e2e", "scene": "brazilian", "fidelity": "test",
