@@ -23,6 +23,8 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from side_by_side import command_line, run_side_by_side, write_page  # noqa: E402
 
+from dem_cal.scenes import load_scene  # noqa: E402
+
 RESULTS = ROOT / "bench" / "results" / "seed_scatter.json"
 PAGE = ROOT / "docs" / "benchmarks" / "seed_scatter.md"
 RESPONSES = {"brazilian": ["tensile_strength_Pa", "stiffness_N_m", "apparent_young_modulus_Pa"],
@@ -33,6 +35,8 @@ CV_TARGET = 0.05  # the default level's CV(sigma_t) the calibration can live wit
 def main(seeds: list[int], jobs: int, scenes: list[str], models: list[str], rows: dict[str, tuple[str, dict]],
          workdir: str | None) -> None:
     data = json.loads(RESULTS.read_text()) if RESULTS.exists() else {"runs": {}}
+    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True,
+                            text=True).stdout.strip()
     for scene in scenes:
         variants = {f"{scene}/{model}/{label}/{seed}": (level, {**sets, "bond_model": model}, seed)
                     for label, (level, sets) in reversed(list(rows.items())) for model in models for seed in seeds}
@@ -45,10 +49,8 @@ def main(seeds: list[int], jobs: int, scenes: list[str], models: list[str], rows
                                   "reason": (o.get("reason") or "")[-300:],
                                   "responses": {r: resp.get(r) for r in RESPONSES[scene] + ["particle_count"]},
                                   "wall_time_s": o.get("bench_wall_s") if not o.get("reused") else
-                                  o.get("ran_to", 0) - o.get("ran_from", 0)}
-    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True,
-                            text=True).stdout.strip()
-    data.update(date=time.strftime("%Y-%m-%d"), commit=commit, jobs=jobs)
+                                  o.get("ran_to", 0) - o.get("ran_from", 0), "commit": commit}
+    data.update(date=time.strftime("%Y-%m-%d"), jobs=jobs)
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
     RESULTS.write_text(json.dumps(data, indent=1) + "\n")
     print(f"wrote {RESULTS}")
@@ -63,22 +65,39 @@ def spread(values: list) -> tuple[float, float, int]:
     return float(v.mean()), float(v.std(ddof=1) / abs(v.mean())), len(v)
 
 
+def strength_ratios(runs: list[dict]) -> dict[str, float]:
+    """Mean UCS over mean Brazilian tensile strength per bond model, both at their `default` level rows."""
+    out = {}
+    for model in sorted({r["model"] for r in runs}):
+        ucs, _, _ = spread([r["responses"]["ucs_Pa"] for r in runs if r["status"] == "ok" and r["scene"] == "ucs"
+                            and r["model"] == model and r["row"] == "default"])
+        bts, _, _ = spread([r["responses"]["tensile_strength_Pa"] for r in runs if r["status"] == "ok" and
+                            r["scene"] == "brazilian" and r["model"] == model and r["row"] == "default"])
+        out[model] = ucs / bts
+    return out
+
+
 def render(data: dict) -> None:
     """docs/benchmarks/seed_scatter.md from the benchmark's JSON."""
     runs = list(data["runs"].values())
     lines = ["# Seed scatter of the specimen tests", "",
-             f"Written by `bench/seed_scatter.py` on {data['date']} at commit `{data['commit']}`. Each row runs "
-             "the scene at its default parameters on every seed (each seed is another packing: another specimen) "
-             "and gives the mean and the coefficient of variation (sample standard deviation over mean) over the "
-             f"seeds that finished; wall time per run with {data['jobs']} run(s) at a time on the 2-core machine. "
-             f"Target: CV(σt) <= {CV_TARGET:.0%} at the Brazilian `default` level.", ""]
+             f"Written by `bench/seed_scatter.py` on {data['date']}. Each row runs the scene at its default "
+             "parameters (bond strengths 20/40 MPa, E 30 GPa, interaction range 1.3) at a fidelity level, with the "
+             "settings it lists, on every seed (a seed is another set of packings: other specimens), and gives "
+             "the mean and the coefficient of variation (sample standard deviation over mean) of each response "
+             "over the seeds that finished. A run's response is the mean over its `specimens`. Wall time per run "
+             f"with two runs at a time on the 2-core machine, packing included (a study packs each seed once). "
+             f"Target: CV(σt) <= {CV_TARGET:.0%} at the Brazilian `default` level. A CV from 5 seeds is itself "
+             "uncertain by about ±35 % of its value.", ""]
     for scene in RESPONSES:
         mine = [r for r in runs if r["scene"] == scene]
         if not mine:
             continue
         head = " | ".join(f"{r} mean | {r} CV" for r in RESPONSES[scene])
-        lines += [f"## {scene}", "", f"| bond model | row | settings | seeds | particles | {head} | wall s/run |",
-                  "|---|---|---|---|---|" + "---|---|" * len(RESPONSES[scene]) + "---|"]
+        levels = load_scene(scene).fidelity
+        lines += [f"## {scene}", "", "Levels: " + "; ".join(f"`{lv}`: {spec.get('doc', '')}" for lv, spec in
+                                                            levels.items()) + ".", "", f"| bond model | row | settings | seeds | particles | {head} | wall s/run "
+                  "| commit |", "|---|---|---|---|---|" + "---|---|" * len(RESPONSES[scene]) + "---|---|"]
         keys = sorted({(r["model"], r["row"]) for r in mine},
                       key=lambda k: (k[0], np.nanmean([r["responses"]["particle_count"] or np.nan for r in mine
                                                         if (r["model"], r["row"]) == k and r["status"] == "ok"])))
@@ -94,8 +113,11 @@ def render(data: dict) -> None:
             parts, _, _ = spread([r["responses"]["particle_count"] for r in ok])
             wall, _, _ = spread([r["wall_time_s"] for r in ok])
             lines.append(f"| {model} | {sel[0]['level'] if row == sel[0]['level'] else row} | {sets} | {n} | "
-                         f"{parts:.0f} | " + " | ".join(cells) + f" | {wall:.0f} |")
+                         f"{parts:.0f} | " + " | ".join(cells) + f" | {wall:.0f} | {sel[0]['commit']} |")
         failed = [r for r in mine if r["status"] != "ok"]
+        if scene == "ucs":
+            lines += ["", "UCS/BTS at the `default` level, same micro-parameters: " + ", ".join(
+                f"{model} {ratio:.2f}" for model, ratio in strength_ratios(runs).items()) + "."]
         lines += [""] + [f"- {r['model']} {r['row']} seed {r['seed']} failed: {r['reason']}" for r in failed] + [""]
     write_page(PAGE, lines)
 
