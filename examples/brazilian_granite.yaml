@@ -8,6 +8,8 @@ scene: brazilian
 fidelity: default
 
 fixed:
+  specimens: 1                 # one thin disc a run (~35 s; seed CV of sigma_t 14 %); the default level's series of
+                               # two 37.5 mm discs scatters 4.6 % at ~5x the cost (docs/benchmarks/seed_scatter.md)
   density_kg_m3: 2623          # Malsburg granite, Rae et al. (2020)
   assumed_poisson_ratio: 0.22  # Malsburg granite, Rae et al. (2020)
 
