@@ -13,6 +13,8 @@ from __future__ import annotations
 from typing import Callable
 
 import numpy as np
+from scipy import stats
+from scipy.stats import qmc
 
 from dem_cal import batch
 from dem_cal.analysis import VALIDATE_PLAN, WALL_TIME, StageOrderError, build_surrogate, finished_runs, fit
@@ -20,11 +22,15 @@ from dem_cal.errors import DemCalError
 from dem_cal.planning import natural_values, run_spec
 from dem_cal.store import Store
 from dem_cal.study import Study
+from surrogates import PolynomialSurface
 from optim import congruent, l2_error, normalised_error, pareto_mask, tolerance
 from optim.pareto import knee_index, nsga2, utopia_index, weighted_sweep
 
 PENALTY = 1e3
 AUGMENT_STEP = 0.25  # half-width, in coded units, of the local factorial added around a failing pick
+
+
+PROBABILITY_SAMPLE = 2048  # Sobol points of the factor box searched for the most probably congruent point
 
 
 class QualityGateError(DemCalError):
@@ -86,6 +92,31 @@ class Objectives:
         cols = [self.factors.index(f) for f in s.factors]
         return s.model.predict(np.asarray(X)[:, cols])
 
+    def predictive(self, response: str, condition: str, X: np.ndarray, replicates: int) -> tuple:
+        """(mean, standard deviation, degrees of freedom) of the mean of ``replicates`` verification runs at
+        X: the surrogate's uncertainty plus the runs' own scatter (the fit's residual sigma for a polynomial,
+        which holds the seed scatter; the Gaussian process's predictive sigma, nugget included)."""
+        s = self.models[(response, condition)]
+        Xs = np.asarray(X)[:, [self.factors.index(f) for f in s.factors]]
+        if isinstance(s.model, PolynomialSurface):
+            mean, sd = s.model.predict_std(Xs, replicates)
+            return mean, sd, s.model.dof_resid_
+        mean, sd = s.model.predict(Xs, return_std=True)
+        return mean, sd, np.inf
+
+    def congruence_probability(self, X: np.ndarray, replicates: int) -> tuple[np.ndarray, np.ndarray]:
+        """P(every calibrated target's verified mean lands within its Delta) at each row of X, and the
+        probability per target (columns in the order of ``labels``), targets taken as independent."""
+        per = []
+        for t, c in self.pairs:
+            mean, sd, dof = self.predictive(t.response, c, X, replicates)
+            ref, delta = float(np.mean(t.values_si)), target_delta(t)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                p = stats.t.cdf((ref + delta - mean) / sd, dof) - stats.t.cdf((ref - delta - mean) / sd, dof)
+            per.append(np.where(sd > 0, p, (np.abs(mean - ref) <= delta).astype(float)))
+        per = np.column_stack(per)
+        return np.prod(per, axis=1), per
+
     def eps(self, X: np.ndarray) -> np.ndarray:
         y_hat = np.column_stack([self.predict(t.response, c, X) for t, c in self.pairs])
         return normalised_error(y_hat, self.y_bar)
@@ -140,6 +171,13 @@ def calibrate(study: Study) -> dict:
     picks = {"min_f1": X[int(np.argmin(f1))], **picks}
     picks.setdefault("knee", picks["min_f1"])
     picks.setdefault("utopia", picks["min_f1"])
+    # the robust pick: the most likely verified congruent, over the fronts and a Sobol sample of the box
+    replicates = cal["replicates"]
+    box = 2.0 * qmc.Sobol(k, rng=np.random.default_rng(cal["nsga2"]["seed"])).random(PROBABILITY_SAMPLE) - 1.0
+    search = np.vstack([X, box])
+    chance = obj.congruence_probability(search, replicates)[0] - obj.penalty(search)
+    picks["max_probability"] = (search[int(np.nanargmax(chance))] if np.isfinite(chance).any()
+                                else picks["min_f1"])
     full = np.zeros((1, len(study.factors)))
     picked = {}
     for name, x in picks.items():
@@ -147,7 +185,10 @@ def calibrate(study: Study) -> dict:
         for f, v in zip(obj.factors, x):
             full[0, [g.name for g in study.factors].index(f)] = v
         e = obj.eps(x[None, :])[0]
-        picked[name] = {"coded": dict(zip([g.name for g in study.factors], full[0].tolist())),
+        chance, per_target = obj.congruence_probability(x[None, :], replicates)
+        picked[name] = {"probability": float(chance[0]),
+                        "probability_per_target": {f"{t.response}@{c}": float(p) for (t, c), p in
+                                                   zip(obj.pairs, per_target[0])},"coded": dict(zip([g.name for g in study.factors], full[0].tolist())),
                         "natural": natural_values(study, full)[0], "eps": dict(zip(obj.labels, e.tolist())),
                         "f1": float(l2_error(e)),
                         "objectives": {n: F(x[None, :])[0].tolist() for n, F in problems.items()},

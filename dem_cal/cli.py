@@ -212,7 +212,7 @@ def calibrate_cmd(st: study_mod.Study) -> None:
     res = calibration.calibrate(st)
     for name, pick in res["picks"].items():
         values = ", ".join(f"{k}={v:.4g}" for k, v in pick["natural"].items())
-        click.echo(f"{name:7s} f1={pick['f1']:.4f}  {values}")
+        click.echo(f"{name:15s} f1={pick['f1']:.4f}  P(congruent)={pick['probability']:.2f}  {values}")
 
 
 @study_command("validate")

@@ -492,7 +492,8 @@ def report(study: Study) -> Path:
     if cal:
         _fronts(figs, cal)
         sections += figs.take()
-        sections.append(_table(pd.DataFrame([{"pick": k, "f1": p["f1"], **p["natural"], **p["predicted"]}
+        sections.append(_table(pd.DataFrame([{"pick": k, "f1": p["f1"], "P(congruent)": p["probability"],
+                                              **p["natural"], **p["predicted"]}
                                              for k, p in cal["picks"].items()])))
     else:
         sections.append("<p>not run (<code>dem-cal calibrate</code>)</p>")

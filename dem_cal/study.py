@@ -220,8 +220,11 @@ STUDY_SCHEMA: dict[str, Any] = {
                 "constraints": {"type": "array", "items": {
                     "type": "object", "required": ["response", "max"], "additionalProperties": False,
                     "properties": {"response": {"type": "string"}, "max": _number}}},
-                "verify": {"type": "array", "items": {"enum": ["min_f1", "knee", "utopia"]}, "minItems": 1,
-                           "default": ["min_f1"]},
+                "verify": {"type": "array", "items": {"enum": ["max_probability", "min_f1", "knee", "utopia"]},
+                           "minItems": 1, "default": ["max_probability"],
+                           "description": "the picks the verification runs: max_probability, the point most likely "
+                                          "to verify congruent (surrogate uncertainty and run scatter); min_f1, "
+                                          "the least L2 error on the surrogates; knee and utopia of the front"},
                 "replicates": {"type": "integer", "minimum": 1, "default": 2},
             },
         },
@@ -553,7 +556,7 @@ def is_two_level(plan: dict) -> bool:
 
 def _check_calibration(source: str, cal: dict, responses: list[str], scene: SceneDeclaration) -> dict:
     out = {"weights": 21, "nsga2": {"pop_size": 40, "generations": 60, "seed": 0}, "second_objective": None,
-           "constraints": [], "verify": ["min_f1"], "replicates": 2, **cal}
+           "constraints": [], "verify": ["max_probability"], "replicates": 2, **cal}
     out["nsga2"] = {"pop_size": 40, "generations": 60, "seed": 0, **(cal.get("nsga2") or {})}
     usable = set(responses) | {"wall_time_s"}
     for i, c in enumerate(out["constraints"]):

@@ -179,12 +179,18 @@ class PolynomialSurface(RegressorMixin, BaseEstimator):
         X = validate_data(self, X, reset=False)
         return design_matrix(X, self.terms_) @ self.coef_
 
-    def predict_interval(self, X, level: float = 0.95) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Prediction and the ``level`` prediction interval of a new observation: (mean, low, high)."""
+    def predict_std(self, X, replicates: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(mean, standard deviation) of the prediction: of the fitted mean, or with ``replicates`` of the
+        mean of that many new runs (their own scatter, the residual sigma, over sqrt(replicates) added).
+        The residual degrees of freedom (``dof_resid_``) make it a t variable."""
         check_is_fitted(self, "coef_")
         X = validate_data(self, X, reset=False)
         A = design_matrix(X, self.terms_)
-        mean = A @ self.coef_
-        var = self.sigma_ ** 2 * (1.0 + np.einsum("ij,jk,ik->i", A, self._xtx_inv, A))
-        half = stats.t.ppf(1 - (1 - level) / 2, self.dof_resid_) * np.sqrt(var)
+        h = np.einsum("ij,jk,ik->i", A, self._xtx_inv, A)
+        return A @ self.coef_, self.sigma_ * np.sqrt(h + (1.0 / replicates if replicates else 0.0))
+
+    def predict_interval(self, X, level: float = 0.95) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Prediction and the ``level`` prediction interval of a new observation: (mean, low, high)."""
+        mean, sd = self.predict_std(X, replicates=1)
+        half = stats.t.ppf(1 - (1 - level) / 2, self.dof_resid_) * sd
         return mean, mean - half, mean + half

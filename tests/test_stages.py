@@ -1,5 +1,7 @@
 """fit -> calibrate -> validate -> report on the fault-injection scene (y = x^2, no physics claimed):
 the quality gate, the picked point, the verification runs and the report."""
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -17,7 +19,7 @@ def study(tmp_path, terms):
         "name": "stages", "scene": "faulty", "factors": [{"name": "x", "low": 0.0, "high": 2.0, "unit": "m"}],
         "plans": [{"name": "lhs", "design": "latin_hypercube", "n": 7, "seed": 2}],
         "surrogate": {"terms": terms, "q2_threshold": 0.9},
-        "calibration": {"replicates": 1, "nsga2": {"pop_size": 12, "generations": 10}},
+        "calibration": {"replicates": 1, "verify": ["min_f1"], "nsga2": {"pop_size": 12, "generations": 10}},
         "targets": [{"response": "y", "value": 2.25, "unit": "-", "tolerance": 0.02}],
         "executor": {"jobs": 2}}))
 
@@ -48,3 +50,45 @@ def test_calibrate_validate_and_report(tmp_path, fault_scenes):
     for section in ("Screening", "Surrogates", "Calibration", "Verification", "congruent"):
         assert section in html
     assert np.isfinite(cal["picks"]["min_f1"]["f1"])
+
+
+def test_the_robust_pick_is_the_most_likely_to_verify_and_says_how_likely(tmp_path, fault_scenes):
+    """y = x^2 + N(0, 0.2^2) per run, three seeds a point: the probability at each pick is what the fit's
+    residual sigma, leverage and the verification's three replicates give (recomputed here), the robust pick
+    beats every other pick on it, and an unreachable target leaves every pick improbable."""
+    st = load_study(write_study(tmp_path, {
+        "name": "noisy", "scene": "faulty", "factors": [{"name": "x", "low": 0.0, "high": 2.0, "unit": "m"}],
+        "fixed": {"noise_m2": 0.2}, "replicates": 3,
+        "plans": [{"name": "ff", "design": "full_factorial", "levels": 5}],
+        "surrogate": {"terms": "quadratic", "selection": None, "q2_threshold": 0.5},
+        "calibration": {"replicates": 3, "nsga2": {"pop_size": 12, "generations": 10}},
+        "targets": [{"response": "y", "value": 2.25, "unit": "-", "tolerance": 0.1}],
+        "executor": {"jobs": 2}}))
+    run(st)
+    fit(st)
+    cal = calibrate(st)
+    picks = cal["picks"]
+    assert set(picks) >= {"max_probability", "min_f1"}
+    from scipy import stats
+
+    from dem_cal.calibration import Objectives
+
+    frame_x = np.linspace(-1, 1, 5).repeat(3)  # the design in coded units, three seeds a point
+    obj = Objectives(st)
+    s = obj.models[("y", "c0")].model
+    A = np.column_stack([np.ones_like(frame_x), frame_x, frame_x ** 2])
+    resid = obj.models[("y", "c0")].y - s.predict(obj.models[("y", "c0")].X)
+    sigma = np.sqrt(resid @ resid / (len(resid) - 3))
+    for p in picks.values():
+        x = p["coded"]["x"]
+        a = np.array([1.0, x, x * x])
+        sd = sigma * np.sqrt(a @ np.linalg.inv(A.T @ A) @ a + 1 / 3)
+        mean = float(s.predict(np.array([[x]]))[0])
+        expected = stats.t.cdf((2.475 - mean) / sd, 12) - stats.t.cdf((2.025 - mean) / sd, 12)
+        assert p["probability"] == pytest.approx(expected, rel=1e-6)
+        assert 0 < p["probability"] < 1
+        assert picks["max_probability"]["probability"] >= p["probability"] - 1e-12
+    # a target beyond the reach of y = x^2 on [0, 2]: nothing is likely to verify
+    st.targets[0] = dataclasses.replace(st.targets[0], values_si=(9.0,))
+    far = calibrate(st)
+    assert all(p["probability"] < 1e-6 for p in far["picks"].values())

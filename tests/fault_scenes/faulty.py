@@ -1,9 +1,11 @@
 """A scene that misbehaves on request, to inject faults into the orchestration.
 
 It runs in YADE's Python through the real scene_kit (copied beside it by the
-tests) but simulates nothing: ``mode`` picks the fault.  Not a physics test.
+tests) but simulates nothing: ``mode`` picks the fault; ``noise_m2`` adds a
+seeded normal scatter to y (a stand-in for the seed scatter of a packing).  Not a physics test.
 """
 import os
+import random
 import sys
 import time
 
@@ -38,7 +40,8 @@ def simulate(ctx):
     if mode == 7 and x > 0:
         raise SceneFailure("exploded", "injected: blew up at x > 0")
     time.sleep(ctx.params["sleep_s"])
-    return {"responses": {"y": x * x}, "diagnostics": {}}
+    noise = ctx.params.get("noise_m2", 0.0) * random.Random("%d:%r" % (ctx.seed, x)).gauss(0.0, 1.0)
+    return {"responses": {"y": x * x + noise}, "diagnostics": {}}
 
 
 if __name__ == "__main__":
