@@ -9,6 +9,7 @@ from __future__ import annotations
 import importlib.util
 import json
 import sys
+import time
 from functools import wraps
 from pathlib import Path
 
@@ -106,7 +107,9 @@ def plan_cmd(st: study_mod.Study) -> None:
 
 
 def _progress_printer():
-    state = {"bar": None}
+    """A progress bar on a terminal; elsewhere (nohup, CI, a pipe) one line per finished run with the time
+    left, so that a log shows a batch moving."""
+    state = {"bar": None, "done": 0, "todo": 0, "t0": 0.0}
 
     def on_event(kind: str, data: dict) -> None:
         if kind == "start":
@@ -114,17 +117,24 @@ def _progress_printer():
                        f"from run directories, {data['todo']} to run on {data['jobs']} parallel jobs")
             if data.get("dashboard"):
                 click.echo(f"Dask dashboard: {data['dashboard']}")
-            if data["todo"]:
+            state.update(todo=data["todo"], done=0, t0=time.monotonic())
+            if data["todo"] and sys.stderr.isatty():
                 state["bar"] = click.progressbar(length=data["todo"], label="running", show_eta=True,
                                                  show_pos=True, file=sys.stderr)
                 state["bar"].__enter__()
         elif kind == "done":
+            state["done"] += 1
             if data["status"] != "ok":
                 click.echo(f"\n  run {data['run_id']} failed ({data['failure_class']}): "
                            f"{(data['reason'] or '').strip().splitlines()[-1][:200] if data['reason'] else ''}",
                            err=True)
             if state["bar"]:
                 state["bar"].update(1)
+            else:
+                elapsed = time.monotonic() - state["t0"]
+                left = elapsed / state["done"] * (state["todo"] - state["done"])
+                click.echo(f"  {state['done']}/{state['todo']} runs finished ({data['run_id']} {data['status']}), "
+                           f"{elapsed:.0f} s so far, about {left:.0f} s left", err=True)
         elif kind == "retry":
             click.echo(f"\n  run {data['run_id']} {data['failure_class']}: retrying", err=True)
 

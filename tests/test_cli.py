@@ -46,6 +46,9 @@ def test_all_then_status_and_export(env, tmp_path):
     out = cli("all", study, env=env)
     assert out.returncode == 0, out.stderr
     assert "3 ok, 3 failed" in out.stdout and "no_breakage" in out.stderr
+    # not a terminal (a pipe, nohup, CI): a line per finished run, the last one 6/6
+    progress = [line for line in out.stderr.splitlines() if "runs finished" in line]
+    assert len(progress) == 6 and progress[-1].strip().startswith("6/6 runs finished")
     assert (tmp_path / "studies" / "cli" / "report" / "report.html").exists()
     frame = pd.read_csv(tmp_path / "studies" / "cli" / "results.csv")
     ok = frame[frame.condition == "ok"]
