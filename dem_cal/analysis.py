@@ -46,7 +46,7 @@ def finished_runs(study: Study, plans: list[str] | None = None) -> pd.DataFrame:
     """Jobs whose run finished ok, one row per job (design in coded and SI units, responses).
 
     Without ``plans``: every plan but the verification runs, which judge the surrogates and
-    must not feed them (augmentation plans ``@augment*`` do feed them).  A run shared by two
+    must not feed them (the sequential rounds ``@round*`` do feed them).  A run shared by two
     plans (a foldover holds its base) counts once.
     """
     frame = results_frame(study)

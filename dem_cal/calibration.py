@@ -10,11 +10,13 @@ real YADE at the picked points (with replicates) and checks pragmatic congruence
 """
 from __future__ import annotations
 
+import warnings
 from typing import Callable
 
 import numpy as np
 from scipy import stats
 from scipy.stats import qmc
+from sklearn.exceptions import ConvergenceWarning
 
 from dem_cal import batch
 from dem_cal.analysis import VALIDATE_PLAN, WALL_TIME, StageOrderError, build_surrogate, finished_runs, fit
@@ -27,7 +29,7 @@ from optim import congruent, l2_error, normalised_error, pareto_mask, tolerance
 from optim.pareto import knee_index, nsga2, utopia_index, weighted_sweep
 
 PENALTY = 1e3
-AUGMENT_STEP = 0.25  # half-width, in coded units, of the local factorial added around a failing pick
+MIN_SPACING = 0.1  # coded distance (max norm) between the points of one sequential batch
 
 
 PROBABILITY_SAMPLE = 2048  # Sobol points of the factor box searched for the most probably congruent point
@@ -80,7 +82,10 @@ class Objectives:
                     f"{study.path}: the surrogate of {response!r} at condition {condition!r} has Q^2 = {q2:.3f}, "
                     f"below the study's threshold {threshold}. Augment the design around the region of interest "
                     f"(an 'augment_ccd' plan, more centre replicates, or a narrower factor range) and fit again.")
-            self.models[(response, condition)] = build_surrogate(study, frame, response, condition, screen_result)
+            with warnings.catch_warnings():  # Kriging hyper-parameters at their bounds: Q^2 judged them at fit
+                warnings.simplefilter("ignore", ConvergenceWarning)
+                self.models[(response, condition)] = build_surrogate(study, frame, response, condition,
+                                                                     screen_result)
         self.factors = [f.name for f in study.factors if any(f.name in s.factors for s in self.models.values())]
         self.y_bar = np.array([np.mean(t.values_si) for t, _ in self.pairs])
         self.labels = [f"eps[{t.response}@{c}]" for t, c in self.pairs]
@@ -233,38 +238,55 @@ def _stage_plan(study: Study, name: str, family: str, points: list[tuple[str, di
     return jobs
 
 
-def augment_and_validate(study: Study, budget: int, on_event=None) -> dict:
-    """Validate; while a pick is not congruent and the run budget allows, add a local two-level
-    factorial (+-0.25 coded) around it in the surrogates' factors, run it, refit, recalibrate."""
+def probable_points(obj: Objectives, n: int, replicates: int, seed: int = 0) -> np.ndarray:
+    """``n`` coded points (rows over ``obj.factors``) where a verification is most likely congruent, at
+    least MIN_SPACING apart (coded, max norm): where a new batch of runs most sharpens the surrogates
+    around the congruent set."""
+    box = 2.0 * qmc.Sobol(len(obj.factors), rng=np.random.default_rng(seed)).random(PROBABILITY_SAMPLE) - 1.0
+    chance = obj.congruence_probability(box, replicates)[0] - obj.penalty(box)
+    chosen: list[np.ndarray] = []
+    for i in np.argsort(-np.nan_to_num(chance, nan=-np.inf)):
+        if all(np.max(np.abs(box[i] - c)) >= MIN_SPACING for c in chosen):
+            chosen.append(box[i])
+        if len(chosen) == n:
+            break
+    return np.array(chosen)
+
+
+def sequential_validate(study: Study, budget: int, on_event=None) -> dict:
+    """Validate; while no pick verifies congruent and the run budget allows, add a batch of design points
+    (as many as the executor runs at once) where verification is most likely congruent, run them at every
+    design condition, refit, recalibrate and verify again.  Each round is a plan ``@round<i>`` in the store."""
     result = validate(study, on_event=on_event)
     used, round_ = 0, 0
-    while not all(result["congruent"].values()):
-        with Store(study.study_dir / "store.sqlite") as store:
-            cal = store.analysis("calibrate")
-        names = cal["factors"]
-        cube = np.array(np.meshgrid(*[[-1.0, 1.0]] * len(names))).reshape(len(names), -1).T
-        points = []
-        for pick, ok in result["congruent"].items():
-            if ok:
-                continue
-            centre = np.array([cal["picks"][pick]["coded"][n] for n in names])
-            for row in np.clip(centre + AUGMENT_STEP * cube, -1.0, 1.0):
-                coded = {f.name: 0.0 for f in study.factors} | {n: float(v) for n, v in zip(names, row)}
-                full = np.array([[coded[f.name] for f in study.factors]])
-                points.append(("augment", coded, natural_values(study, full)[0]))
-        cost = (len(points) * len(study.design_conditions)
-                + len(result["congruent"]) * len(study.conditions) * study.calibration["replicates"])
+    batch_size = max(1, int(study.executor.get("jobs") or 1))
+    replicates = study.calibration["replicates"]
+    rounds = []
+    while not any(result["congruent"].values()):
+        cost = (batch_size * len(study.design_conditions)
+                + len(result["congruent"]) * len(study.conditions) * replicates)
         if used + cost > budget:
             break
+        obj = Objectives(study)
+        coded_rows = probable_points(obj, batch_size, replicates, seed=round_ + 1)
+        points = []
+        for row in coded_rows:
+            coded = {f.name: 0.0 for f in study.factors} | {n: float(v) for n, v in zip(obj.factors, row)}
+            full = np.array([[coded[f.name] for f in study.factors]])
+            points.append(("sequential", coded, natural_values(study, full)[0]))
         round_ += 1
-        _stage_plan(study, f"@augment{round_}", "augmentation", points, 1)
-        batch.run(study, plans=[f"@augment{round_}"], on_event=on_event)
+        _stage_plan(study, f"@round{round_}", "sequential", points, 1)
+        batch.run(study, plans=[f"@round{round_}"], on_event=on_event)
         fit(study)
-        calibrate(study)
+        cal = calibrate(study)
         result = validate(study, on_event=on_event)
         used += cost
-    result["augmentation_rounds"] = round_
-    result["augmentation_runs"] = used
+        rounds.append({"round": round_, "points": len(points), "runs": cost,
+                       "probability": {k: cal["picks"][k]["probability"] for k in result["congruent"]},
+                       "congruent": dict(result["congruent"])})
+    result.update(rounds=rounds, round_runs=used)
+    with Store(study.study_dir / "store.sqlite") as store:
+        store.save_analysis("validate", {k: v for k, v in result.items()})
     return result
 
 

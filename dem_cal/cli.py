@@ -226,18 +226,22 @@ def calibrate_cmd(st: study_mod.Study) -> None:
 
 
 @study_command("validate")
-@click.option("--augment", is_flag=True, help="Add design points around a pick that fails, refit, retry.")
-@click.option("--budget", default=30, show_default=True, help="Most YADE runs --augment may add.")
-def validate_cmd(st: study_mod.Study, augment: bool = False, budget: int = 30) -> None:
-    """Run YADE at the picked points (with replicates) and check pragmatic congruence."""
+@click.option("--budget", type=click.IntRange(min=0), default=None,
+              help="Most YADE runs the sequential rounds may add when no pick verifies congruent "
+                   "(default: the study's calibration.budget; 0: verify once).")
+def validate_cmd(st: study_mod.Study, budget: int | None = None) -> None:
+    """Run YADE at the picked points (with replicates) and check pragmatic congruence; while no pick is
+    congruent and the budget allows, add a batch of points where verification is most likely congruent."""
     on_event, close = _progress_printer()
+    budget = st.calibration["budget"] if budget is None else budget
     try:
-        res = (calibration.augment_and_validate(st, budget, on_event=on_event) if augment
-               else calibration.validate(st, on_event=on_event))
+        res = calibration.sequential_validate(st, budget, on_event=on_event)
     finally:
         close()
-    if augment:
-        click.echo(f"augmentation: {res['augmentation_rounds']} rounds, {res['augmentation_runs']} runs")
+    for r in res["rounds"]:
+        chance = ", ".join(f"{k} P={p:.2f}" for k, p in r["probability"].items())
+        verdict = ", ".join(f"{k} {'congruent' if ok else 'NOT congruent'}" for k, ok in r["congruent"].items())
+        click.echo(f"round {r['round']}: {r['points']} points, {r['runs']} runs; {chance}; {verdict}")
     for name, r in res["points"].items():
         click.echo(f"{name}: {'congruent' if r['congruent'] else 'NOT congruent'}")
         for key, c in r["checks"].items():

@@ -226,6 +226,10 @@ STUDY_SCHEMA: dict[str, Any] = {
                                           "to verify congruent (surrogate uncertainty and run scatter); min_f1, "
                                           "the least L2 error on the surrogates; knee and utopia of the front"},
                 "replicates": {"type": "integer", "minimum": 1, "default": 2},
+                "budget": {"type": "integer", "minimum": 0, "default": 24,
+                           "description": "YADE runs `validate` (and `all`) may add in sequential rounds while no "
+                                          "pick verifies congruent: each round a batch of the executor's parallel "
+                                          "jobs, where verification is most likely congruent (0: verify once)"},
             },
         },
         "targets": {
@@ -556,7 +560,7 @@ def is_two_level(plan: dict) -> bool:
 
 def _check_calibration(source: str, cal: dict, responses: list[str], scene: SceneDeclaration) -> dict:
     out = {"weights": 21, "nsga2": {"pop_size": 40, "generations": 60, "seed": 0}, "second_objective": None,
-           "constraints": [], "verify": ["max_probability"], "replicates": 2, **cal}
+           "constraints": [], "verify": ["max_probability"], "replicates": 2, "budget": 24, **cal}
     out["nsga2"] = {"pop_size": 40, "generations": 60, "seed": 0, **(cal.get("nsga2") or {})}
     usable = set(responses) | {"wall_time_s"}
     for i, c in enumerate(out["constraints"]):

@@ -27,7 +27,7 @@ STUDY = {
     "executor": {"jobs": 2, "timeout_s": 300, "retries": 0},
     # five points per regime: the Q^2 gate is not what this test is about
     "surrogate": {"terms": "linear", "selection": None, "q2_threshold": -1.0e6},
-    "calibration": {"verify": ["min_f1"], "replicates": 1, "nsga2": {"pop_size": 16, "generations": 10}},
+    "calibration": {"verify": ["min_f1"], "replicates": 1, "budget": 0, "nsga2": {"pop_size": 16, "generations": 10}},
     "targets": [
         {"response": "mass_flow_rate_kg_s", "file": "regimes.csv", "per_condition": "regime",
          "column": "mass_flow_rate_kg_s_mean", "scatter_column": "mass_flow_rate_kg_s_std", "unit": "kg/s"},

@@ -20,7 +20,7 @@ def holdout_study(**overrides) -> dict:
         "responses": ["y"],
         "plans": [{"name": "ff", "design": "full_factorial", "levels": 5}],
         "surrogate": {"kind": "polynomial", "terms": "quadratic", "selection": None, "q2_threshold": -1e9},
-        "calibration": {"verify": ["min_f1"], "replicates": 1},
+        "calibration": {"verify": ["min_f1"], "replicates": 1, "budget": 0},
         "executor": {"jobs": 2, "threads_per_job": 1, "timeout_s": 120, "retries": 0},
         # the lab says y = 1.44 where the model is fitted, and 1.0 at the held-out test: the
         # calibrated x = 1.2 predicts 1.44 there, which the held-out check must call a miss

@@ -260,7 +260,7 @@ def test_a_single_particle_study_goes_from_plan_to_a_report_with_the_size_effect
         responses=["median_break_force_N"],
         plans=[{"name": "ff", "design": "full_factorial", "levels": 3}],
         surrogate={"kind": "polynomial", "terms": "linear", "selection": None, "q2_threshold": -1e9},  # plumbing, not quality
-        calibration={"verify": ["min_f1"], "replicates": 1},
+        calibration={"verify": ["min_f1"], "replicates": 1, "budget": 0},
         executor={"jobs": 2, "threads_per_job": 1, "timeout_s": 600, "retries": 0},
         targets=[{"response": "median_break_force_N", "file": str(lab), "per_condition": "size_class",
                   "column": "median_break_force_N", "scatter_column": "median_break_force_se_N", "unit": "N"}])

@@ -24,7 +24,7 @@ STUDY = {
     "seed": 5,
     "executor": {"jobs": 2, "timeout_s": 300, "retries": 0},
     "surrogate": {"q2_threshold": 0.3},
-    "calibration": {"verify": ["min_f1"], "replicates": 1, "nsga2": {"pop_size": 24, "generations": 30},
+    "calibration": {"verify": ["min_f1"], "replicates": 1, "budget": 0, "nsga2": {"pop_size": 24, "generations": 30},
                     "second_objective": {"w2": [0.5]}},
     "targets": [{"response": "tensile_strength_Pa", "value": 8.8, "unit": "MPa", "tolerance": 0.1},
                 {"response": "apparent_young_modulus_Pa", "value": 20, "unit": "GPa", "tolerance": 0.15}],

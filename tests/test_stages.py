@@ -92,3 +92,34 @@ def test_the_robust_pick_is_the_most_likely_to_verify_and_says_how_likely(tmp_pa
     st.targets[0] = dataclasses.replace(st.targets[0], values_si=(9.0,))
     far = calibrate(st)
     assert all(p["probability"] < 1e-6 for p in far["picks"].values())
+
+
+def test_sequential_rounds_add_points_where_verification_is_likely_until_it_is_congruent(tmp_path, fault_scenes):
+    """Kriging through three points of y = x^2 misses y = 2.25 +- 1 %: the first verification fails; each
+    round adds two points (the executor's jobs) where the refitted surrogate most likely meets the target, and
+    the rounds stop at the first congruent verification, inside the budget, every round in the store.  (A
+    straight line instead stays biased: its P(congruent) creeps from 0.04 to 0.09 over four rounds.)"""
+    from dem_cal.calibration import sequential_validate
+    from dem_cal.store import Store
+
+    st = load_study(write_study(tmp_path, {
+        "name": "rounds", "scene": "faulty", "factors": [{"name": "x", "low": 0.0, "high": 2.0, "unit": "m"}],
+        "plans": [{"name": "lhs", "design": "latin_hypercube", "n": 3, "seed": 2}],
+        "surrogate": {"kind": "kriging", "q2_threshold": -1.0e6},
+        "calibration": {"replicates": 1, "budget": 30, "nsga2": {"pop_size": 12, "generations": 10}},
+        "targets": [{"response": "y", "value": 2.25, "unit": "-", "tolerance": 0.01}],
+        "executor": {"jobs": 2}}))
+    run(st)
+    fit(st)
+    calibrate(st)
+    first = validate(st)
+    assert first["congruent"] == {"max_probability": False}
+    res = sequential_validate(st, st.calibration["budget"])
+    assert res["congruent"] == {"max_probability": True}
+    assert 1 <= len(res["rounds"]) and res["round_runs"] == 3 * len(res["rounds"]) <= 30
+    with Store(st.study_dir / "store.sqlite") as store:
+        plans = {p["plan"] for p in store.plans()}
+        assert {f"@round{r['round']}" for r in res["rounds"]} <= plans
+        assert store.analysis("validate")["rounds"] == res["rounds"]
+    x = res["points"]["max_probability"]["natural"]["x"]
+    assert abs(x * x / 2.25 - 1) <= 0.01

@@ -28,7 +28,7 @@ STUDY = {
     "seed": 5,
     "executor": {"jobs": 2, "timeout_s": 300, "retries": 0},
     "surrogate": {"terms": "quadratic", "q2_threshold": 0.3},
-    "calibration": {"verify": ["min_f1"], "replicates": 1},
+    "calibration": {"verify": ["min_f1"], "replicates": 1, "budget": 0},
     "targets": [{"response": "tensile_strength_Pa", "value": 6.0, "unit": "MPa", "tolerance": 0.15},
                 {"response": "ucs_Pa", "condition": "cylinder", "value": 25.0, "unit": "MPa", "tolerance": 0.15},
                 {"response": "specimen_young_modulus_Pa", "value": 20.0, "unit": "GPa", "tolerance": 0.15}],
