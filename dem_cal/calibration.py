@@ -122,6 +122,10 @@ class Objectives:
         per = np.column_stack(per)
         return np.prod(per, axis=1), per
 
+    def predictions(self, x: np.ndarray) -> np.ndarray:
+        """The calibrated targets' predictions at one coded point (for finite differences)."""
+        return np.array([self.predict(t.response, c, x[None, :])[0] for t, c in self.pairs])
+
     def eps(self, X: np.ndarray) -> np.ndarray:
         y_hat = np.column_stack([self.predict(t.response, c, X) for t, c in self.pairs])
         return normalised_error(y_hat, self.y_bar)
@@ -200,10 +204,63 @@ def calibrate(study: Study) -> dict:
                         "predicted": {f"{t.response}@{c}": float(obj.predict(t.response, c, x[None, :])[0])
                                       for t, c in obj.pairs}}
     out = {"factors": obj.factors, "labels": obj.labels, "fronts": fronts, "picks": picked,
-           "targets": {f"{t.response}@{c}": float(np.mean(t.values_si)) for t, c in obj.pairs}}
+           "targets": {f"{t.response}@{c}": float(np.mean(t.values_si)) for t, c in obj.pairs},
+           "identifiability": identifiability(study, obj, picks["max_probability"])}
     with Store(study.study_dir / "store.sqlite") as store:
         store.save_analysis("calibrate", out)
     return out
+
+
+PINNED_SHARE = 0.5     # a factor is pinned when the congruent set spans less than this share of its range
+TRADE_OFF_R = 0.6      # |correlation| of two factors within the congruent set that reads as a trade-off
+
+
+def identifiability(study: Study, obj: Objectives, pick: np.ndarray) -> dict:
+    """Which factors the calibrated targets pin, from the surrogates.
+
+    The congruent set is sampled (Sobol points of the coded box where every target's prediction is within
+    its Delta); per factor, the share of its range the set spans (pinned below PINNED_SHARE); the factors'
+    correlations within the set (trade-offs); and the local sensitivity matrix at the pick, d(y_j/Delta_j)/dx
+    (coded), its singular values, rank and condition number.  ``words`` says it for the CLI and the report.
+    """
+    box = 2.0 * qmc.Sobol(len(obj.factors), rng=np.random.default_rng(7)).random(4 * PROBABILITY_SAMPLE) - 1.0
+    deltas = np.array([target_delta(t) for t, _ in obj.pairs])
+    y_hat = np.column_stack([obj.predict(t.response, c, box) for t, c in obj.pairs])
+    inside = np.all(np.abs(y_hat - obj.y_bar) <= deltas, axis=1)
+    free = [f.name for f in study.factors if f.name not in obj.factors]  # no surrogate uses them
+    span = {}
+    for j, name in enumerate(obj.factors):
+        span[name] = float(np.ptp(box[inside, j]) / 2.0) if inside.sum() >= 2 else float("nan")
+    pinned = [n for n, v in span.items() if v < PINNED_SHARE]
+    trade_offs = []
+    if inside.sum() > len(obj.factors) + 1 and len(obj.factors) > 1:
+        r = np.corrcoef(box[inside].T)
+        for a in range(len(obj.factors)):
+            for b in range(a + 1, len(obj.factors)):
+                if abs(r[a, b]) >= TRADE_OFF_R:
+                    trade_offs.append({"factors": [obj.factors[a], obj.factors[b]], "r": float(r[a, b])})
+    step = 1e-3
+    sens = np.column_stack([(obj.predictions(pick + step * e) - obj.predictions(pick - step * e)) / (2 * step) / deltas
+                            for e in np.eye(len(obj.factors))])
+    sv = np.linalg.svd(sens, compute_uv=False)
+    rank = int(np.sum(sv > 1e-2 * sv.max())) if sv.size and sv.max() > 0 else 0
+    loose = [n for n in obj.factors if n not in pinned] + free
+    words = (f"the targets pin {len(pinned)} of {len(study.factors)} factors"
+             + (f" ({', '.join(pinned)})" if pinned else ""))
+    if inside.sum() < 2:
+        words = "no sampled point meets every target on the surrogates: nothing is pinned inside the factor box"
+    for t in trade_offs:
+        words += (f"; {t['factors'][0]} and {t['factors'][1]} trade off along the congruent set "
+                  f"(r = {t['r']:+.2f})")
+    if loose and inside.sum() >= 2:
+        words += (f"; {', '.join(loose)} {'stays' if len(loose) == 1 else 'stay'} free (the congruent set spans "
+                  + ", ".join(f"{span[n]:.0%}" if n in span else "all" for n in loose)
+                  + " of their range): a response that depends on them would pin them")
+    return {"sampled": int(len(box)), "congruent_share": float(inside.mean()), "span": span, "pinned": pinned,
+            "free": loose, "trade_offs": trade_offs, "sensitivity": sens.tolist(),
+            "singular_values": sv.tolist(), "rank": rank,
+            "condition": float(sv.max() / sv.min()) if sv.size and sv.min() > 0 else float("inf"),
+            "words": words}
 
 
 DEFAULT_RELATIVE_TOLERANCE = 0.1

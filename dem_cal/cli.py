@@ -223,6 +223,9 @@ def calibrate_cmd(st: study_mod.Study) -> None:
     for name, pick in res["picks"].items():
         values = ", ".join(f"{k}={v:.4g}" for k, v in pick["natural"].items())
         click.echo(f"{name:15s} f1={pick['f1']:.4f}  P(congruent)={pick['probability']:.2f}  {values}")
+    ident = res["identifiability"]
+    click.echo(f"identifiability: {ident['words']} (sensitivity rank {ident['rank']} of {len(res['factors'])}, "
+               f"condition {ident['condition']:.3g})")
 
 
 @study_command("validate")

@@ -495,6 +495,13 @@ def report(study: Study) -> Path:
         sections.append(_table(pd.DataFrame([{"pick": k, "f1": p["f1"], "P(congruent)": p["probability"],
                                               **p["natural"], **p["predicted"]}
                                              for k, p in cal["picks"].items()])))
+        ident = cal["identifiability"]
+        sections.append(f"<p><b>Identifiability.</b> {html.escape(ident['words'])}. Local sensitivity at the "
+                        f"robust pick: rank {ident['rank']} of {len(cal['factors'])}, condition number "
+                        f"{ident['condition']:.3g}; {ident['congruent_share']:.1%} of {ident['sampled']} sampled "
+                        "points meet every target on the surrogates.</p>")
+        sections.append(_table(pd.DataFrame([{"factor": n, "share of its range the congruent set spans": v,
+                                              "pinned": n in ident["pinned"]} for n, v in ident["span"].items()])))
     else:
         sections.append("<p>not run (<code>dem-cal calibrate</code>)</p>")
     sections.append("<h2>Verification</h2>")

@@ -123,3 +123,24 @@ def test_sequential_rounds_add_points_where_verification_is_likely_until_it_is_c
         assert store.analysis("validate")["rounds"] == res["rounds"]
     x = res["points"]["max_probability"]["natural"]["x"]
     assert abs(x * x / 2.25 - 1) <= 0.01
+
+
+def test_identifiability_names_the_factor_the_target_does_not_depend_on(tmp_path, fault_scenes):
+    """y = x^2 does not depend on sleep_s: the target pins x (the congruent set spans ~1 % of its range) and
+    leaves sleep_s free over its whole range; the local sensitivity has rank 1 of 2."""
+    st = load_study(write_study(tmp_path, {
+        "name": "ident", "scene": "faulty",
+        "factors": [{"name": "x", "low": 0.0, "high": 2.0, "unit": "m"},
+                    {"name": "sleep_s", "low": 0.0, "high": 0.01, "unit": "s"}],
+        "plans": [{"name": "ff", "design": "full_factorial", "levels": 3}],
+        "surrogate": {"terms": "quadratic", "selection": None, "q2_threshold": 0.5},
+        "calibration": {"replicates": 1, "nsga2": {"pop_size": 12, "generations": 10}},
+        "targets": [{"response": "y", "value": 2.25, "unit": "-", "tolerance": 0.02}],
+        "executor": {"jobs": 2}}))
+    run(st)
+    fit(st)
+    ident = calibrate(st)["identifiability"]
+    assert ident["pinned"] == ["x"] and ident["free"] == ["sleep_s"]
+    assert ident["span"]["x"] < 0.05 and ident["span"]["sleep_s"] > 0.95
+    assert ident["rank"] == 1
+    assert ident["words"].startswith("the targets pin 1 of 2 factors (x)") and "sleep_s stays free" in ident["words"]
