@@ -37,7 +37,7 @@ seed: 7
 executor: {kind: local, jobs: 2, threads_per_job: 1, timeout_s: 1800, retries: 1}
 surrogate: {kind: polynomial, terms: quadratic, selection: backward, q2_threshold: 0.5}
 calibration:
-  verify: [min_f1]
+  verify: [max_probability]          # the point most likely to verify congruent (docs/robust_pick.md)
   replicates: 3                      # verified on the mean of seeds 7, 8 and 9
 
 targets:
@@ -63,8 +63,9 @@ targets:
     where: {lithology: Marlsburg Granite}
     unit: GPa
     tolerance_kind: replicates
-  - response: specimen_poisson_ratio
-    condition: cylinder
+  - response: specimen_poisson_ratio   # checked at verification, not calibrated on: nu hardly moves over these
+    condition: cylinder                # factors (0.18-0.24 over the CCD, Q^2 0.09; stiffness_ratio is fixed)
+    calibrate: false
     file: ../lab_data/granite_gneiss_ucs_rae2020.csv
     column: poisson_ratio
     where: {lithology: Marlsburg Granite}

@@ -63,3 +63,11 @@ def fault_scenes(tmp_path, monkeypatch) -> Path:
     shutil.copy(SCENES / "scene_kit.py", folder)
     monkeypatch.setenv("DEM_CAL_SCENES_DIR", str(folder))
     return folder
+
+
+def pytest_collection_modifyitems(items) -> None:
+    """Every real-YADE test in one xdist group: one worker runs them one after the other (two YADE runs at a
+    time at most, the machine's limit), the other worker the orchestration tests beside them."""
+    for item in items:
+        if item.get_closest_marker("yade"):
+            item.add_marker(pytest.mark.xdist_group("yade"))
