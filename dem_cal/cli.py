@@ -32,9 +32,9 @@ def _lazy(name: str):
     return module
 
 
-analysis, batch, calibration, planning, report_mod, results, study_mod, trying = (
-    _lazy(f"dem_cal.{m}") for m in ("analysis", "batch", "calibration", "planning", "report", "results", "study",
-                                    "trying"))
+analysis, batch, calibration, cards, planning, report_mod, results, study_mod, trying = (
+    _lazy(f"dem_cal.{m}") for m in ("analysis", "batch", "calibration", "cards", "planning", "report", "results",
+                                    "study", "trying"))
 
 EXIT_RUNS_FAILED = 1
 
@@ -253,6 +253,16 @@ def validate_cmd(st: study_mod.Study, budget: int | None = None) -> None:
             click.echo(f"  {key:40s} lab {c['y_ref']:.4g} +- {c['delta']:.3g}  YADE {c['y_sim_mean']:.4g}  {tail}")
 
 
+@study_command("card")
+@click.option("--pick", default=None, help="The verified pick (default: the first the study verifies).")
+@click.option("-o", "--output", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Output file (default: <study_dir>/material_card.json).")
+def card_cmd(st: study_mod.Study, pick: str | None, output: Path | None) -> None:
+    """Write the material card of a verified pick: the calibrated rock's parameters, its fidelity and its
+    verification, for a YADE script or another study's `material:`."""
+    click.echo(f"wrote {cards.write_card(st, pick, output)}")
+
+
 @study_command("report")
 def report_cmd(st: study_mod.Study) -> None:
     """Write the HTML report (figures embedded) of STUDY_FILE."""
@@ -295,6 +305,7 @@ def all_cmd(ctx: click.Context, study_file: Path, study_dir: Path | None, execut
     if st.targets:
         stage(calibrate_cmd)
         stage(validate_cmd)
+        stage(card_cmd, pick=None, output=None)
     stage(report_cmd)
 
 

@@ -17,6 +17,7 @@ from typing import Any
 import jsonschema
 import yaml
 
+from dem_cal.cards import read_card
 from dem_cal.errors import StudyError
 from dem_cal.scenes import SceneDeclaration, load_scene
 
@@ -55,6 +56,9 @@ STUDY_SCHEMA: dict[str, Any] = {
                                                        "the study file (default: studies/<name>)"},
         "fixed": {"type": "object", "additionalProperties": _value,
                   "description": "scene parameters held at a value (SI units)"},
+        "material": {"type": "string", "description": "a material card (`dem-cal card`) of another study, relative "
+                     "to this file: its calibrated rock's values become fixed values (the study's own fixed values "
+                     "and factors take precedence)"},
         "factors": {
             "type": "array", "minItems": 1,
             "items": {
@@ -468,6 +472,14 @@ def load_study(path: str | os.PathLike, study_dir: str | os.PathLike | None = No
             raise StudyError(source, key + ".log", f"a log-scaled factor needs low > 0. Got low={f['low']!r}.")
         factors.append(Factor(f["name"], float(low), float(high), f["unit"], bool(f.get("log", False))))
     factor_names = {f.name for f in factors}
+    if "material" in data:  # a calibrated rock from another study: its values, below the study's own
+        for name, value in read_card(source, path.parent / data["material"]).items():
+            having = [s for s in scenes.values() if name in s.parameters]
+            if name in fixed or name in factor_names or not having:
+                continue
+            for s in having:
+                fixed[name] = s.parameters[name].check(value, source, f"material: {data['material']}: {name}",
+                                                       path.parent)
 
     conditions: list[Condition] = []
     for i, c in enumerate(data.get("conditions") or [{}]):

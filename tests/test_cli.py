@@ -10,7 +10,7 @@ from conftest import DEM_CAL, requires_yade, write_study
 pytestmark = requires_yade
 
 COMMANDS = ["plan", "run", "status", "export", "all", "scenes", "try", "schema", "check", "screen", "fit",
-            "calibrate", "validate", "report"]
+            "calibrate", "validate", "card", "report"]
 
 
 def cli(*args, env=None, cwd=None):

@@ -1,6 +1,7 @@
 """fit -> calibrate -> validate -> report on the fault-injection scene (y = x^2, no physics claimed):
 the quality gate, the picked point, the verification runs and the report."""
 import dataclasses
+import json
 
 import numpy as np
 import pytest
@@ -144,3 +145,30 @@ def test_identifiability_names_the_factor_the_target_does_not_depend_on(tmp_path
     assert ident["span"]["x"] < 0.05 and ident["span"]["sleep_s"] > 0.95
     assert ident["rank"] == 1
     assert ident["words"].startswith("the targets pin 1 of 2 factors (x)") and "sleep_s stays free" in ident["words"]
+
+
+def test_a_material_card_carries_the_verified_rock_into_another_study(tmp_path, fault_scenes):
+    """The card of a verified pick holds its calibrated values and verdict; a study naming it runs with them
+    as fixed values (its own factors win); a file that is not a card is refused by key."""
+    from dem_cal.cards import write_card
+    from dem_cal.errors import StudyError
+    from dem_cal.planning import expand
+
+    st = study(tmp_path, "quadratic")
+    run(st)
+    fit(st)
+    calibrate(st)
+    validate(st)
+    card = json.loads(write_card(st).read_text())
+    x = card["parameters"]["x"]["value"]
+    assert card["pick"] == "min_f1" and card["verification"]["congruent"] is True
+    assert x * x == pytest.approx(2.25, rel=0.02) and card["scenes"]["faulty"]["x"]["unit"] == "m"
+    (tmp_path / "b").mkdir()
+    user = {"name": "user", "scene": "faulty", "material": "../studies/stages/material_card.json",
+            "factors": [{"name": "sleep_s", "low": 0.0, "high": 0.01, "unit": "s"}],
+            "plans": [{"name": "ff", "design": "full_factorial", "levels": 2}]}
+    runs = [r for pp in expand(load_study(write_study(tmp_path / "b", user))) for r in pp.runs]
+    assert {r["params"]["x"] for r in runs} == {x} and {r["params"]["sleep_s"] for r in runs} == {0.0, 0.01}
+    (tmp_path / "b" / "notacard.json").write_text('{"parameters": {}}')
+    with pytest.raises(StudyError, match="material: notacard.json is not a dem-cal material card"):
+        load_study(write_study(tmp_path / "b", {**user, "material": "notacard.json"}))
