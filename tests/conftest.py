@@ -1,6 +1,7 @@
 """Shared fixtures: study files written into temporary folders, and a scenes folder with faults."""
 from __future__ import annotations
 
+import os
 import shutil
 import subprocess
 import sys
@@ -66,8 +67,14 @@ def fault_scenes(tmp_path, monkeypatch) -> Path:
 
 
 def pytest_collection_modifyitems(items) -> None:
-    """Every real-YADE test in one xdist group: one worker runs them one after the other (two YADE runs at a
-    time at most, the machine's limit), the other worker the orchestration tests beside them."""
+    """Two xdist groups: the real-YADE tests on one worker, one after the other (two YADE runs at a time at
+    most, the machine's limit); the orchestration tests (the fault scene, the CLI, numerics) on the other."""
     for item in items:
-        if item.get_closest_marker("yade"):
-            item.add_marker(pytest.mark.xdist_group("yade"))
+        item.add_marker(pytest.mark.xdist_group("yade" if item.get_closest_marker("yade") else "orchestration"))
+
+
+def pytest_runtest_setup(item) -> None:
+    """The orchestration worker yields the cores to the YADE runs (nice 10, for it and what it starts): the
+    YADE tests are the suite's critical path."""
+    if os.environ.get("PYTEST_XDIST_WORKER") and not item.get_closest_marker("yade") and os.nice(0) < 10:
+        os.nice(10 - os.nice(0))

@@ -1,6 +1,6 @@
 """The whole method on real YADE at the test fidelity with screening: screen -> CCD on the active factors ->
 fit -> calibrate -> verification runs -> report (slow: the default tier runs the method without screening on
-two tests, tests/test_two_specimens.py, and screening on the flow device, tests/test_flow_regimes.py)."""
+two tests, tests/test_two_specimens.py; screening's mechanics on the fault scene, tests/test_cli.py)."""
 import json
 
 import pytest

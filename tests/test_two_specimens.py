@@ -1,6 +1,7 @@
 """One study, two tests: a Brazilian disc and a UCS cylinder share the bond factors (conditions that name
 their scene).  The study file is checked per scene; a real test-level study goes through the whole method
-(screening, a CCD on the active factors, fit, calibration, verification of both tests at the pick, report)."""
+(design, fit, calibration, verification of both tests at the pick, report; screening on real YADE is in the
+slow tests/test_pipeline.py)."""
 import json
 import subprocess
 
@@ -17,17 +18,13 @@ STUDY = {
     "factors": [
         {"name": "bond_tensile_strength_Pa", "low": 1.0e7, "high": 4.0e7, "unit": "Pa", "log": True},
         {"name": "young_modulus_Pa", "low": 1.5e10, "high": 6.0e10, "unit": "Pa", "log": True},
-        {"name": "stiffness_ratio", "low": 0.15, "high": 0.45, "unit": "-"},
     ],
     "conditions": [{"name": "disc"}, {"name": "cylinder", "scene": "ucs"}],
     "responses": ["tensile_strength_Pa", "ucs_Pa", "specimen_young_modulus_Pa", "broken_bond_fraction"],
-    "plans": [{"name": "screen", "design": "plackett_burman"},
-              {"name": "screen_fold", "design": "foldover", "base": "screen"},  # 8 runs: 4 error dof
-              {"name": "rsm", "design": "central_composite", "factors_from": "screen", "face": "faced", "center": 1}],
-    "screening": {"plan": "screen_fold"},
+    "plans": [{"name": "lhs", "design": "latin_hypercube", "n": 6, "seed": 3}],
     "seed": 5,
     "executor": {"jobs": 2, "timeout_s": 300, "retries": 0},
-    "surrogate": {"terms": "quadratic", "q2_threshold": 0.3},
+    "surrogate": {"terms": "linear", "q2_threshold": 0.3},  # six points: strengths and moduli near linear in log
     "calibration": {"verify": ["min_f1"], "replicates": 1, "budget": 0},
     "targets": [{"response": "tensile_strength_Pa", "value": 6.0, "unit": "MPa", "tolerance": 0.15},
                 {"response": "ucs_Pa", "condition": "cylinder", "value": 25.0, "unit": "MPa", "tolerance": 0.15},
@@ -40,7 +37,7 @@ def test_each_condition_runs_its_own_scene_with_the_shared_factors(tmp_path):
     assert [s.name for s in study.scenes] == ["brazilian", "ucs"]
     runs = {r["run_id"]: r for pp in expand(study) for r in pp.runs}
     by_scene = {s: [r for r in runs.values() if r["scene"] == s] for s in ("brazilian", "ucs")}
-    assert len(by_scene["brazilian"]) == len(by_scene["ucs"]) == 8  # the screening plans
+    assert len(by_scene["brazilian"]) == len(by_scene["ucs"]) == 6
     # the factors reach both scenes; a fixed value reaches the scene that has it
     assert {r["params"]["young_modulus_Pa"] for r in by_scene["ucs"]} == \
         {r["params"]["young_modulus_Pa"] for r in by_scene["brazilian"]}
@@ -52,7 +49,7 @@ def test_each_condition_runs_its_own_scene_with_the_shared_factors(tmp_path):
 @pytest.mark.parametrize("change, where, words", [
     (lambda s: s["conditions"][1].update(scene="nope"), "conditions[1].scene", "unknown scene 'nope'"),
     (lambda s: s["factors"].append({"name": "thickness_m", "low": 0.01, "high": 0.02, "unit": "m"}),
-     "factors[3].name", "'thickness_m' is not a parameter of scene 'ucs'"),
+     "factors[2].name", "'thickness_m' is not a parameter of scene 'ucs'"),
     (lambda s: s["conditions"][1].update(thickness_m=0.01), "conditions[1].thickness_m",
      "not a parameter of scene 'ucs'"),
     (lambda s: s["targets"][1].update(condition="disc"), "targets[1].response",
@@ -70,23 +67,19 @@ def test_a_test_that_cannot_measure_or_take_a_value_is_refused_by_name(tmp_path,
 @requires_yade
 @pytest.mark.yade
 def test_a_disc_and_a_cylinder_calibrate_together_and_both_are_verified(tmp_path):
-    """The whole method on two tests: plan -> runs -> fit -> calibrate -> verification -> report, resumable."""
+    """The whole method on two tests: plan -> runs -> fit -> calibrate -> verification -> report (resuming a
+    study is tests/test_resume.py's)."""
     path = write_study(tmp_path, STUDY)
     out = subprocess.run([*DEM_CAL, "all", str(path)], capture_output=True, text=True, timeout=1200)
     assert out.returncode in (0, 4), out.stderr[-3000:]  # 4: verified, not congruent
     status = json.loads(subprocess.run([*DEM_CAL, "status", "--json", str(path)], capture_output=True,
                                        text=True).stdout)
-    assert {r["plan"] for r in status["runs"]} == {"screen", "screen_fold", "rsm", "@validate"}
-    assert status["counts"]["failed"] == 0
+    assert {r["plan"] for r in status["runs"]} == {"lhs", "@validate"} and status["counts"]["failed"] == 0
     from dem_cal.store import Store
 
     study = load_study(path)
     with Store(study.study_dir / "store.sqlite") as store:
-        screen, fitted, val = store.analysis("screen"), store.analysis("fit"), store.analysis("validate")
-    # the disc's strength is driven by the bond strength, the cylinder's stiffness by the modulus
-    assert "bond_tensile_strength_Pa" in screen["responses"]["tensile_strength_Pa"]["conditions"]["disc"]["active"]
-    assert "young_modulus_Pa" in screen["responses"]["specimen_young_modulus_Pa"]["conditions"]["cylinder"]["active"]
-    assert "cylinder" not in screen["responses"]["tensile_strength_Pa"]["conditions"]
+        fitted, val = store.analysis("fit"), store.analysis("validate")
     assert {"tensile_strength_Pa@disc", "ucs_Pa@cylinder", "specimen_young_modulus_Pa@cylinder"} <= set(
         fitted["models"])
     assert "ucs_Pa@disc" not in fitted["models"] and "tensile_strength_Pa@cylinder" not in fitted["models"]
@@ -98,6 +91,3 @@ def test_a_disc_and_a_cylinder_calibrate_together_and_both_are_verified(tmp_path
     html = (study.study_dir / "report" / "report.html").read_text()
     assert "brazilian, ucs" in html and "ucs_Pa@cylinder" in html and "Pragmatic congruence" in html
     assert html.count("data:image/png;base64,") >= 5
-    # rerunning `all` resumes: no new YADE run
-    again = subprocess.run([*DEM_CAL, "all", str(path)], capture_output=True, text=True, timeout=600)
-    assert again.returncode in (0, 4) and "0 to run" in again.stdout
