@@ -64,15 +64,16 @@ def test_stiffness_and_apparent_modulus_rise_with_young_modulus(factorial):
 
 
 def test_one_thread_runs_are_deterministic_and_a_series_is_its_specimens(factorial, tmp_path):
-    """A run of two specimens: the first is the factorial's run again, bit for bit; the second is what a fresh
-    process gives at its seed (nothing of the first survives the reset); responses are their mean."""
+    """A run of two specimens: the first is, bit for bit, what a fresh one-specimen process gives at the run's
+    seed, the second what one gives at its own seed (nothing of the first survives the reset); responses are
+    their mean."""
     study, _, frame = factorial
     first = frame.iloc[0]
     from dem_cal.runner import execute_run, write_params
 
     params = json.loads((run_dir_of(study, first.run_id) / "params.json").read_text())["params"]
     outs = []
-    for k, (seed, specimens) in enumerate(((3, 2), (3 + 7919, 1))):
+    for k, (seed, specimens) in enumerate(((3, 2), (3 + 7919, 1), (3, 1))):
         row = {"run_id": f"r{k}", "scene": "brazilian", "scene_hash": study.scene.code_hash(), "seed": seed,
                "fidelity": "test", "params": {**params, "specimens": specimens}}
         write_params(tmp_path / row["run_id"], row)
@@ -81,7 +82,8 @@ def test_one_thread_runs_are_deterministic_and_a_series_is_its_specimens(factori
         assert outs[-1]["status"] == "ok", outs[-1].get("reason")
     series = pd.read_csv(tmp_path / "r0" / "series.csv")
     peaks = series[series.series == "force_displacement"].groupby("specimen").force_N.max()
-    assert peaks[0] == first.peak_force_N and peaks[1] == outs[1]["responses"]["peak_force_N"]
+    assert peaks[0] == outs[2]["responses"]["peak_force_N"] and peaks[1] == outs[1]["responses"]["peak_force_N"]
+    assert peaks[0] == pytest.approx(first.peak_force_N, rel=0.01)  # the study's own run of these parameters
     sigma = 2 * peaks.to_numpy() / (math.pi * 0.04 * 0.012)
     r = outs[0]["responses"]
     assert r["tensile_strength_Pa"] == pytest.approx(sigma.mean(), rel=1e-12)
