@@ -35,6 +35,11 @@ MIN_SPACING = 0.1  # coded distance (max norm) between the points of one sequent
 PROBABILITY_SAMPLE = 2048  # Sobol points of the factor box searched for the most probably congruent point
 
 
+def sobol_box(k: int, n: int, seed: int) -> np.ndarray:
+    """``n`` scrambled Sobol points of the coded box [-1, 1]^k: where the calibration searches and samples."""
+    return 2.0 * qmc.Sobol(k, rng=np.random.default_rng(seed)).random(n) - 1.0
+
+
 class QualityGateError(DemCalError):
     """A surrogate the calibration needs predicts too poorly (Q^2 below the study's threshold)."""
 
@@ -182,7 +187,7 @@ def calibrate(study: Study) -> dict:
     picks.setdefault("utopia", picks["min_f1"])
     # the robust pick: the most likely verified congruent, over the fronts and a Sobol sample of the box
     replicates = cal["replicates"]
-    box = 2.0 * qmc.Sobol(k, rng=np.random.default_rng(cal["nsga2"]["seed"])).random(PROBABILITY_SAMPLE) - 1.0
+    box = sobol_box(k, PROBABILITY_SAMPLE, cal["nsga2"]["seed"])
     search = np.vstack([X, box])
     chance = obj.congruence_probability(search, replicates)[0] - obj.penalty(search)
     picks["max_probability"] = (search[int(np.nanargmax(chance))] if np.isfinite(chance).any()
@@ -223,7 +228,7 @@ def identifiability(study: Study, obj: Objectives, pick: np.ndarray) -> dict:
     correlations within the set (trade-offs); and the local sensitivity matrix at the pick, d(y_j/Delta_j)/dx
     (coded), its singular values, rank and condition number.  ``words`` says it for the CLI and the report.
     """
-    box = 2.0 * qmc.Sobol(len(obj.factors), rng=np.random.default_rng(7)).random(4 * PROBABILITY_SAMPLE) - 1.0
+    box = sobol_box(len(obj.factors), 4 * PROBABILITY_SAMPLE, 7)
     deltas = np.array([target_delta(t) for t, _ in obj.pairs])
     y_hat = np.column_stack([obj.predict(t.response, c, box) for t, c in obj.pairs])
     inside = np.all(np.abs(y_hat - obj.y_bar) <= deltas, axis=1)
@@ -299,7 +304,7 @@ def probable_points(obj: Objectives, n: int, replicates: int, seed: int = 0) -> 
     """``n`` coded points (rows over ``obj.factors``) where a verification is most likely congruent, at
     least MIN_SPACING apart (coded, max norm): where a new batch of runs most sharpens the surrogates
     around the congruent set."""
-    box = 2.0 * qmc.Sobol(len(obj.factors), rng=np.random.default_rng(seed)).random(PROBABILITY_SAMPLE) - 1.0
+    box = sobol_box(len(obj.factors), PROBABILITY_SAMPLE, seed)
     chance = obj.congruence_probability(box, replicates)[0] - obj.penalty(box)
     chosen: list[np.ndarray] = []
     for i in np.argsort(-np.nan_to_num(chance, nan=-np.inf)):
@@ -343,7 +348,7 @@ def sequential_validate(study: Study, budget: int, on_event=None) -> dict:
                        "congruent": dict(result["congruent"])})
     result.update(rounds=rounds, round_runs=used)
     with Store(study.study_dir / "store.sqlite") as store:
-        store.save_analysis("validate", {k: v for k, v in result.items()})
+        store.save_analysis("validate", result)
     return result
 
 
