@@ -8,7 +8,7 @@ description: Product size, capacity and power at two close side settings.
 scene: cone_crusher
 fidelity: test
 fixed:
-  sector_angle_rad: 1.047  # the 60 degree sector the README's numbers ran at (the test level's is 30)
+  sector_angle_rad: 1.047  # the 60 degree sector the numbers of docs/scenes/cone_crusher.md ran at (the test level's is 30)
   max_time_s: 0.8
   steady_start_s: 0.3
 

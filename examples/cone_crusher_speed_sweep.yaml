@@ -10,7 +10,7 @@ description: Capacity, compressions, product and power against the eccentric spe
 scene: cone_crusher
 fidelity: test
 fixed:
-  sector_angle_rad: 1.047  # the 60 degree sector the README's numbers ran at (the test level's is 30)
+  sector_angle_rad: 1.047  # the 60 degree sector the numbers of docs/scenes/cone_crusher.md ran at (the test level's is 30)
 
 factors:
   - {name: eccentric_frequency_Hz, low: 8.0, high: 16.0, unit: Hz}   # 480-960 rpm

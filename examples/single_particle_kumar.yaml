@@ -20,7 +20,7 @@ fixed:
   density_kg_m3: 2700            # copper ore
   bond_strength_distribution: weibull
   post_break_strain: 0.01        # only the first breakage is compared: stop soon after it
-  loading_rate_m_s: 0.2          # break forces within 0.6 % of 0.05 m/s (README, quasi-static check)
+  loading_rate_m_s: 0.2          # break forces within 0.6 % of 0.05 m/s (docs/scenes/single_particle.md, quasi-static check)
 
 conditions:
   - {name: cu_9.5-11.2, size_m: 0.010315}   # sieve size: geometric mean of the class bounds

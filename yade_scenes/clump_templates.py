@@ -6,7 +6,7 @@ of diameter 1: multiplying by a size d (m) gives a clump of equivalent-volume
 diameter d, whatever the number of spheres.  So the mass of a rock does not
 change when a study varies the number of spheres per clump.
 
-Fitting (one deterministic recipe, documented in the README):
+Fitting (one deterministic recipe, documented in docs/scenes/flow_device.md):
 1. read the STL (ASCII or binary) and scale it to unit equivalent volume;
 2. interior points: a regular grid over the bounding box, kept where the
    generalised winding number is 1/2 or more (robust to small mesh defects);

@@ -1,7 +1,7 @@
 """Bonded meta-particles: rocks made of fraction spheres bonded to each other only.
 
 Every breakage scene (single particle, cone crusher, HPGR) builds its rocks
-here, with one recipe (documented in the README, "Meta-particles"):
+here, with one recipe (documented in docs/scenes/single_particle.md):
 
 1. ``periodic_cell``: a dense periodic packing of fraction spheres with the
    chosen size distribution (monosized, bimodal, or wide uniform), made once by

@@ -5,7 +5,7 @@ A scene is a file ``yade_scenes/<scene>.py`` that reads as physics: it defines
 run needs lives here, once: reading ``params.json`` from the run directory,
 health checks (NaN, bodies leaving the domain, impossible speeds), a cache for
 expensive packings, and the atomic ``result.json`` / ``series.csv`` writing of
-the run-directory contract (README, "How runs are executed").
+the run-directory contract (docs/running.md).
 
 This module runs only inside YADE's Python (Debian's ``/usr/bin/python3`` with
 YADE's module folder on ``sys.path``, or the ``yade`` launcher).  It imports
