@@ -17,6 +17,10 @@ need_apt=()
 /usr/bin/python3 -c 'import scipy' 2>/dev/null || need_apt+=(python3-scipy)  # the meta-particle helpers (graphs, k-d trees)
 command -v ss >/dev/null || need_apt+=(iproute2)
 command -v pgrep >/dev/null || need_apt+=(procps)
+if [ "$mode" = test ]; then  # the report's browser test: Debian's headless Chromium and its driver
+  command -v chromium >/dev/null || need_apt+=(chromium)
+  command -v chromedriver >/dev/null || need_apt+=(chromium-driver)
+fi
 if [ ${#need_apt[@]} -gt 0 ]; then
   echo "setup: apt-get install ${need_apt[*]}"
   as_root apt-get update -qq

@@ -102,7 +102,9 @@ def screen(study: Study) -> dict:
                 flags = p_values < 1 - level
                 method = "anova"
                 strength = -np.log(np.clip(p_values, 1e-300, 1.0))
-                extra = {"p_values": p_values.tolist(), "dof_error": dof}
+                extra = {"p_values": p_values.tolist(), "dof_error": dof,
+                         "standardized": (model.coef_[1:] / model.stderr_[1:]).tolist(),
+                         "critical": float(stats.t.ppf(1 - (1 - level) / 2, dof))}
             elif len(factors) < 3:
                 raise StageOrderError(f"{study.path}: screening {len(factors)} factor(s) with {len(y)} runs leaves no "
                                       f"error estimate, and Lenth's method needs 3 or more factors: add replicates "
@@ -113,7 +115,8 @@ def screen(study: Study) -> dict:
                 method = "lenth"
                 strength = np.abs(lr.t_ratios)
                 extra = {"pse": lr.pse, "margin_of_error": lr.margin_of_error,
-                         "simultaneous_margin": lr.simultaneous_margin, "t_ratios": lr.t_ratios.tolist()}
+                         "simultaneous_margin": lr.simultaneous_margin, "t_ratios": lr.t_ratios.tolist(),
+                         "standardized": lr.t_ratios.tolist(), "critical": lr.margin_of_error / lr.pse}
             interactions = {f"{factors[a]}*{factors[b]}": v for (a, b), v in interaction_effects(X, y).items()}
             chosen = [f for f, flag in zip(factors, flags) if flag]
             active |= set(chosen)

@@ -208,12 +208,79 @@ def calibrate(study: Study) -> dict:
                         "objectives": {n: F(x[None, :])[0].tolist() for n, F in problems.items()},
                         "predicted": {f"{t.response}@{c}": float(obj.predict(t.response, c, x[None, :])[0])
                                       for t, c in obj.pairs}}
+    ident = identifiability(study, obj, picks["max_probability"])
     out = {"factors": obj.factors, "labels": obj.labels, "fronts": fronts, "picks": picked,
            "targets": {f"{t.response}@{c}": float(np.mean(t.values_si)) for t, c in obj.pairs},
-           "identifiability": identifiability(study, obj, picks["max_probability"])}
+           "identifiability": ident, "map": congruence_map(study, obj, picks, ident)}
     with Store(study.study_dir / "store.sqlite") as store:
         store.save_analysis("calibrate", out)
     return out
+
+
+MAP_POINTS = 41  # grid points per axis of the congruence map
+
+
+def congruence_map(study: Study, obj: Objectives, picks: dict[str, np.ndarray], ident: dict) -> dict:
+    """Each target's prediction on a slice of the factor box through the robust pick, in natural units.
+
+    The slice spans the two factors the targets are most sensitive to (one when the surrogates use one);
+    the others stay at the pick.  ``congruent`` marks where every target is within its Delta, ``picks``
+    where each pick lies on the slice: what the report draws.
+    """
+    sens = np.abs(np.asarray(ident["sensitivity"])).sum(axis=0)
+    axes = sorted(np.argsort(-sens)[: min(2, len(obj.factors))].tolist())
+    grid = np.linspace(-1.0, 1.0, MAP_POINTS)
+    mesh = np.meshgrid(*([grid] * len(axes)), indexing="xy")
+    X = np.repeat(picks["max_probability"][None, :], mesh[0].size, axis=0)
+    for j, m in zip(axes, mesh):
+        X[:, j] = m.ravel()
+    shape = mesh[0].shape
+    names = [f.name for f in study.factors]
+
+    def natural(coded: np.ndarray) -> list[dict]:
+        full = np.zeros((len(coded), len(names)))
+        for j, f in enumerate(obj.factors):
+            full[:, names.index(f)] = coded[:, j]
+        return natural_values(study, full)
+
+    along = [obj.factors[j] for j in axes]
+    line = np.repeat(picks["max_probability"][None, :], MAP_POINTS, axis=0)
+    values = {}
+    for j, name in zip(axes, along):
+        column = line.copy()
+        column[:, j] = grid
+        values[name] = [row[name] for row in natural(column)]
+    targets, inside = {}, np.ones(shape, bool)
+    for t, c in obj.pairs:
+        y = obj.predict(t.response, c, X).reshape(shape)
+        ref, delta = float(np.mean(t.values_si)), target_delta(t)
+        inside &= np.abs(y - ref) <= delta
+        targets[f"{t.response}@{c}"] = {"y_ref": ref, "delta": delta, "predicted": y.tolist()}
+    return {"factors": along, "values": values, "log": {f.name: f.log for f in study.factors if f.name in along},
+            "at": natural(picks["max_probability"][None, :])[0], "targets": targets, "congruent": inside.tolist(),
+            "picks": {k: [natural(x[None, :])[0][n] for n in along] for k, x in picks.items()}}
+
+
+def next_step(point: dict) -> str:
+    """What to do after a verification, from how it missed: the seeds' scatter against Delta, the
+    surrogate against YADE, or a target the surrogate cannot reach in the box."""
+    if point["congruent"]:
+        return "verified congruent: write the material card (`dem-cal card`) and use the rock"
+    advice = []
+    for key, c in point["checks"].items():
+        if c["held_out"] or c["congruent"]:
+            continue
+        sd, pred = c.get("y_sim_std"), c.get("predicted")
+        if sd is not None and sd > c["delta"]:
+            advice.append(f"{key}: the seeds scatter by {sd:.3g} against a Delta of {c['delta']:.3g}; raise "
+                          "`calibration.replicates`, the specimens per run or the resolution")
+        elif pred is not None and abs(pred - c["y_ref"]) <= c["delta"]:
+            advice.append(f"{key}: the surrogate said {pred:.4g}, YADE gave {c['y_sim_mean']:.4g}; add points "
+                          "near the pick (`dem-cal validate` with a `calibration.budget` left)")
+        else:
+            advice.append(f"{key}: no point of the factor box reaches {c['y_ref']:.4g} on the surrogate; widen "
+                          "the factor bounds, or the model cannot (another bond model or resolution)")
+    return "; ".join(advice) or "no calibrated target was measured: check the failed runs"
 
 
 PINNED_SHARE = 0.5     # a factor is pinned when the congruent set spans less than this share of its range
@@ -385,6 +452,7 @@ def validate(study: Study, on_event=None) -> dict:
                          "congruent": all(v["congruent"] for v in checks.values() if not v["held_out"]),
                          "held_out_congruent": {k: v["congruent"] for k, v in checks.items() if v["held_out"]},
                          "runs": rows.run_id.tolist(), "failed_runs": planned - len(rows)}
+        results[name]["next_step"] = next_step(results[name])
     out = {"points": results, "congruent": {k: v["congruent"] for k, v in results.items()}}
     with Store(study.study_dir / "store.sqlite") as store:
         store.save_analysis("validate", out)

@@ -1,134 +1,208 @@
-"""Stage ``report``: one self-contained HTML file per study, figures embedded (PNGs kept beside it)."""
+"""Stage ``report``: one self-contained HTML file per study, rendered from what the store holds.
+
+The page leads with the verdict (per pick: congruent or not, the probability, each target, the
+parameters in engineering units and the next step), then the design, screening, surrogates,
+calibration and verification.  Figures are embedded (PNGs kept beside the page); the HTML comes
+from ``templates/report.html.j2``.  Numbers are shown in engineering units (``dem_cal.units``).
+"""
 from __future__ import annotations
 
 import base64
-import html
 import io
 from pathlib import Path
 
 import matplotlib
 
 matplotlib.use("Agg")
+import jinja2  # noqa: E402
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
+from dem_cal.analysis import VALIDATE_PLAN  # noqa: E402
 from dem_cal.batch import run_dir_of  # noqa: E402
 from dem_cal.calibration import target_delta  # noqa: E402
 from dem_cal.correlations import beverloo_fit  # noqa: E402
-from dem_cal.analysis import VALIDATE_PLAN  # noqa: E402
 from dem_cal.results import results_frame  # noqa: E402
 from dem_cal.store import Store  # noqa: E402
 from dem_cal.study import Study  # noqa: E402
-from doe.screening import half_normal_quantiles  # noqa: E402
-from surrogates import design_matrix, parse_terms  # noqa: E402
+from dem_cal.units import engineering, scale_for  # noqa: E402
+
+PANEL_IN = 3.2   # width of one panel, inches
+MAX_COLUMNS = 3  # panels per row: a figure stays within the page (~1000 px at 110 dpi)
+_TEMPLATES = jinja2.Environment(loader=jinja2.FileSystemLoader(Path(__file__).with_name("templates")),
+                                autoescape=True, trim_blocks=True, lstrip_blocks=True)
 
 
 class _Figures:
     def __init__(self, folder: Path):
         self.folder = folder
         folder.mkdir(parents=True, exist_ok=True)
-        self.parts: list[str] = []
+        self.parts: list[dict] = []
 
     def add(self, fig, name: str, caption: str) -> None:
         buf = io.BytesIO()
         fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
         fig.savefig(self.folder / f"{name}.png", dpi=110, bbox_inches="tight")
         plt.close(fig)
-        data = base64.b64encode(buf.getvalue()).decode()
-        self.parts.append(f'<figure><img alt="{html.escape(caption)}" src="data:image/png;base64,{data}">'
-                          f"<figcaption>{html.escape(caption)}</figcaption></figure>")
+        self.parts.append({"figure": base64.b64encode(buf.getvalue()).decode(), "caption": caption, "name": name})
 
-    def take(self) -> list[str]:
-        """The figures added since the last call, as HTML."""
+    def take(self) -> list[dict]:
+        """The figures added since the last call, as blocks of the template."""
         parts, self.parts = self.parts, []
         return parts
 
 
-def _table(frame: pd.DataFrame) -> str:
-    return frame.to_html(index=False, float_format=lambda v: f"{v:.4g}", na_rep="", border=0, classes="t")
+def _panels(n: int, height: float = 3.0, width: float = PANEL_IN):
+    """A figure of ``n`` panels, at most MAX_COLUMNS a row; the unused ones hidden."""
+    cols = max(1, min(n, MAX_COLUMNS))
+    rows = -(-n // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(width * cols, height * rows), squeeze=False)
+    flat = list(axes.ravel())
+    for ax in flat[n:]:
+        ax.set_visible(False)
+    return fig, flat[:n]
+
+
+def _text(words: str) -> dict:
+    return {"text": words}
+
+
+def _in_units(study: Study, frame: pd.DataFrame) -> pd.DataFrame:
+    """``frame`` with every column of a known SI quantity scaled to engineering units, the unit in its header."""
+    out = frame.copy()
+    for column in frame.columns:
+        unit = study.unit_of(str(column))
+        values = pd.to_numeric(frame[column], errors="coerce")
+        if unit in ("-", "") or values.isna().all():
+            continue
+        factor, shown = scale_for(unit, float(values.abs().median()))
+        out[column] = values * factor
+        out = out.rename(columns={column: f"{column} [{shown}]"})
+    return out
+
+
+def _table(frame: pd.DataFrame, folded: str | None = None) -> dict:
+    return {"table": frame.to_html(index=False, float_format=lambda v: f"{v:.4g}", na_rep="", border=0,
+                                   classes="t"), "folded": folded}
+
+
+def _axis_scale(study: Study, name: str, values) -> tuple[float, str]:
+    """(factor, label) of an axis of quantity ``name``: engineering units in the label, never an offset."""
+    unit = study.unit_of(name)
+    factor, shown = scale_for(unit, float(np.nanmedian(np.abs(np.asarray(values, float)))))
+    return factor, f"{name} [{shown}]" if shown not in ("-", "") else name
 
 
 def _effects(fig_set: _Figures, screen: dict) -> None:
-    responses = list(screen["responses"])
-    fig, axes = plt.subplots(2, len(responses), figsize=(3.2 * len(responses), 6.0), squeeze=False)
-    for ax, hn, response in zip(axes[0], axes[1], responses):
-        conds = screen["responses"][response]["conditions"]
-        if not conds:
-            continue
-        res = next(iter(conds.values()))
-        names = list(res["effects"])
-        values = np.array([res["effects"][n] for n in names])
-        active = [n in res["active"] for n in names]
-        order = np.argsort(np.abs(values))
-        hn.scatter(half_normal_quantiles(len(values)), np.abs(values)[order],
-                   c=["tab:red" if active[i] else "tab:gray" for i in order], s=18)
-        for q, i in zip(half_normal_quantiles(len(values)), order):
-            hn.annotate(names[i], (q, abs(values[i])), fontsize=5)
-        hn.set_xlabel("half-normal quantile", fontsize=7)
-        hn.set_ylabel("|effect|", fontsize=7)
-        hn.tick_params(labelsize=6)
-        ax.barh(names, np.abs(values), color=["tab:red" if a else "tab:gray" for a in active])
-        if res["method"] == "lenth":
-            ax.axvline(res["margin_of_error"], ls="--", c="k", lw=0.8, label="Lenth ME")
-            ax.legend(fontsize=7)
-        ax.set_title(f"{response}\n({res['method']})", fontsize=8)
-        ax.tick_params(labelsize=7)
-        ax.set_xlabel("|main effect|", fontsize=7)
-    fig_set.add(fig, "screen_effects", "Screening: absolute main effects per response and their half-normal "
-                "plot (red: active)")
+    """Pareto chart of the standardised effects per response and condition, with the significance line."""
+    cases = [(r, c, res) for r, v in screen["responses"].items() for c, res in v["conditions"].items()
+             if "standardized" in res]
+    if not cases:
+        return
+    names = list(cases[0][2]["effects"])
+    fig, axes = _panels(len(cases), height=0.9 + 0.28 * len(names))
+    for ax, (response, condition, res) in zip(axes, cases):
+        t = np.abs(np.nan_to_num(np.array(res["standardized"], float), posinf=1e6))
+        order = np.argsort(t)
+        ax.barh([names[i] for i in order], t[order],
+                color=["tab:red" if names[i] in res["active"] else "tab:gray" for i in order])
+        ax.axvline(res["critical"], ls="--", c="k", lw=0.8)
+        ax.set_title(f"{response}@{condition}\n({res['method']}; line: significance)", fontsize=7)
+        ax.tick_params(labelsize=6)
+        ax.set_xlabel("|standardised effect|", fontsize=7)
+    fig.tight_layout()
+    fig_set.add(fig, "screen_effects", "Screening: Pareto chart of the standardised main effects (t ratios) per "
+                "response and condition; red: active, dashed: the significance line at the study's level")
 
 
-def _parity(fig_set: _Figures, fitted: dict, keys: list[str]) -> None:
-    fig, axes = plt.subplots(2, len(keys), figsize=(3.2 * len(keys), 6.0), squeeze=False)
-    for ax, res_ax, key in zip(axes[0], axes[1], keys):
+def _parity(fig_set: _Figures, study: Study, fitted: dict, keys: list[str]) -> None:
+    fig, axes = _panels(len(keys), height=3.0)
+    for ax, key in zip(axes, keys):
         m = fitted["models"][key]
         obs, fit, loo = map(np.asarray, (m["observed"], m["fitted"], m["loo_prediction"]))
-        res_ax.scatter(fit, obs - fit, s=14)
-        res_ax.axhline(0, color="k", lw=0.7)
-        res_ax.set_xlabel("fitted", fontsize=7)
-        res_ax.set_ylabel("residual (YADE - fitted)", fontsize=7)
-        res_ax.tick_params(labelsize=7)
-        ax.scatter(obs, fit, s=14, label="fitted")
-        ax.scatter(obs, loo, s=14, marker="x", label="leave-one-out")
-        lo, hi = min(obs.min(), fit.min()), max(obs.max(), fit.max())
+        factor, label = _axis_scale(study, key.split("@")[0], obs)
+        ax.scatter(obs * factor, fit * factor, s=14, label="fitted")
+        ax.scatter(obs * factor, loo * factor, s=14, marker="x", label="leave-one-out")
+        lo, hi = min(obs.min(), fit.min()) * factor, max(obs.max(), fit.max()) * factor
         ax.plot([lo, hi], [lo, hi], "k-", lw=0.7)
-        ax.set_title(f"{key}\nR2={m.get('r2', np.nan):.3f} Q2={m.get('q2', np.nan):.3f}", fontsize=8)
-        ax.set_xlabel("YADE", fontsize=7)
+        ax.set_title(f"{key}\nR2={m.get('r2', np.nan):.3f} Q2={m.get('q2', np.nan):.3f}", fontsize=7)
+        ax.set_xlabel(f"YADE {label}", fontsize=7)
         ax.set_ylabel("surrogate", fontsize=7)
-        ax.tick_params(labelsize=7)
+        ax.tick_params(labelsize=6)
         ax.legend(fontsize=6)
-    fig_set.add(fig, "surrogate_parity", "Surrogates: predicted against simulated (fitted and leave-one-out), "
-                "and residuals against fitted")
+    fig.tight_layout()
+    fig_set.add(fig, "surrogate_parity", "Surrogates: predicted against simulated, fitted and leave-one-out")
 
 
-def _surfaces(fig_set: _Figures, fitted: dict, keys: list[str]) -> None:
-    """Response surface of each polynomial over its first two factors (the others at their centre)."""
-    keys = [k for k in keys if "coef" in fitted["models"][k]]
-    if not keys:
+def _log_ticks(axis, values) -> None:
+    """A log axis with four plain-number ticks (no 6x10^0 labels)."""
+    from matplotlib.ticker import FixedLocator, NullFormatter, NullLocator
+
+    (axis.axes.set_xscale if axis is axis.axes.xaxis else axis.axes.set_yscale)("log")
+    ticks = [float(f"{v:.2g}") for v in np.geomspace(min(values), max(values), 4)]
+    axis.set_major_locator(FixedLocator(ticks))
+    axis.set_major_formatter(lambda v, _: f"{v:g}")
+    axis.set_minor_locator(NullLocator())
+    axis.set_minor_formatter(NullFormatter())
+
+
+def _congruence_map(fig_set: _Figures, study: Study, cal: dict) -> None:
+    """Each target's surrogate over the slice the calibration stored, with the lab value, its +-Delta band
+    and the congruent region (every target within Delta) shaded; the picks marked."""
+    m = cal.get("map")
+    if not m or not m["targets"]:
         return
-    fig, axes = plt.subplots(1, len(keys), figsize=(3.4 * len(keys), 3.0), squeeze=False)
-    grid = np.linspace(-1, 1, 41)
-    for ax, key in zip(axes[0], keys):
-        m = fitted["models"][key]
-        factors = m["factors"]
-        terms = parse_terms(m["terms"][1:], factors)
-        if len(factors) == 1:
-            ax.plot(grid, design_matrix(grid[:, None], terms) @ np.array(m["coef"]))
-            ax.set_xlabel(f"coded {factors[0]}", fontsize=7)
+    along = m["factors"]
+    axis = {n: _axis_scale(study, n, m["values"][n]) for n in along}
+    fig, axes = _panels(len(m["targets"]), height=3.0, width=3.6)
+    inside = np.asarray(m["congruent"], float)
+    for ax, (key, t) in zip(axes, m["targets"].items()):
+        y = np.asarray(t["predicted"], float)
+        factor, label = _axis_scale(study, key.split("@")[0], [t["y_ref"]])
+        band = [(t["y_ref"] - t["delta"]) * factor, (t["y_ref"] + t["delta"]) * factor]
+        xs = np.asarray(m["values"][along[0]]) * axis[along[0]][0]
+        if len(along) == 1:
+            ax.plot(xs, y * factor)
+            ax.axhspan(*band, color="tab:green", alpha=0.2, label="lab +- Delta")
+            ax.axhline(t["y_ref"] * factor, color="tab:green", lw=1)
+            if inside.any():
+                ax.fill_between(xs, 0, 1, where=inside > 0.5, transform=ax.get_xaxis_transform(),
+                                color="tab:blue", alpha=0.12, label="all targets within Delta")
+            ax.set_ylabel(label, fontsize=7)
+            for pick, (px,) in m["picks"].items():
+                ax.axvline(px * axis[along[0]][0], color="k", lw=0.6, ls=":")
         else:
-            a, b = np.meshgrid(grid, grid)
-            X = np.zeros((a.size, len(factors)))
-            X[:, 0], X[:, 1] = a.ravel(), b.ravel()
-            z = (design_matrix(X, terms) @ np.array(m["coef"])).reshape(a.shape)
-            cs = ax.contourf(a, b, z, levels=12, cmap="viridis")
-            fig.colorbar(cs, ax=ax).ax.tick_params(labelsize=6)
-            ax.set_xlabel(f"coded {factors[0]}", fontsize=7)
-            ax.set_ylabel(f"coded {factors[1]}", fontsize=7)
-        ax.set_title(key, fontsize=8)
-        ax.tick_params(labelsize=7)
-    fig_set.add(fig, "response_surfaces", "Response surfaces over the first two factors of each model "
-                "(other factors at their centre)")
+            ys = np.asarray(m["values"][along[1]]) * axis[along[1]][0]
+            cs = ax.contourf(xs, ys, y * factor, levels=12, cmap="viridis")
+            bar = fig.colorbar(cs, ax=ax)
+            bar.ax.tick_params(labelsize=6)
+            bar.set_label(label, fontsize=6)
+            bar.formatter.set_useOffset(False)
+            ax.contour(xs, ys, y * factor, levels=band, colors="w", linestyles="--", linewidths=1)
+            ax.contour(xs, ys, y * factor, levels=[t["y_ref"] * factor], colors="w", linewidths=1.2)
+            if 0 < inside.sum() < inside.size:
+                ax.contourf(xs, ys, inside, levels=[0.5, 1.5], colors="none", hatches=["////"])
+                ax.contour(xs, ys, inside, levels=[0.5], colors="r", linewidths=1.2)
+            for (pick, (px, py)), marker in zip(m["picks"].items(), "*osdP^v"):
+                ax.plot(px * axis[along[0]][0], py * axis[along[1]][0], marker, color="k", mfc="w", ms=6,
+                        label=pick)
+            ax.set_ylabel(axis[along[1]][1], fontsize=7)
+            if m["log"].get(along[1]):
+                _log_ticks(ax.yaxis, ys)
+        if m["log"].get(along[0]):
+            _log_ticks(ax.xaxis, xs)
+        if ax is axes[0]:
+            ax.legend(fontsize=5, loc="best", framealpha=0.7)
+        ax.set_xlabel(axis[along[0]][1], fontsize=7)
+        ax.set_title(f"{key}: lab {engineering(t['y_ref'], study.unit_of(key.split('@')[0]))} "
+                     f"+- {engineering(t['delta'], study.unit_of(key.split('@')[0]), like=t['y_ref'])}", fontsize=7)
+        ax.tick_params(labelsize=6)
+    fig.tight_layout()
+    others = ", ".join(f"{n} = {engineering(v, study.unit_of(n))}" for n, v in m["at"].items() if n not in along)
+    fig_set.add(fig, "congruence_map", "Surrogates over the calibration's slice through the robust pick"
+                + (f" ({others})" if others else "") + ": solid white, the lab value; dashed, +- Delta; hatched "
+                "inside red, where every calibrated target is within its Delta; stars, the picks")
 
 
 def _fronts(fig_set: _Figures, cal: dict) -> None:
@@ -152,43 +226,51 @@ def _fronts(fig_set: _Figures, cal: dict) -> None:
         fig_set.add(fig, f"pareto_{name}".replace("=", "_"), f"Pareto front {name}: weighted sweep and NSGA-II")
 
 
-def _verification(fig_set: _Figures, val: dict) -> None:
+def _verification(fig_set: _Figures, study: Study, val: dict) -> None:
     first = next(iter(val["points"].values()))
     keys = list(first["checks"])
-    fig, axes = plt.subplots(1, len(keys), figsize=(3.2 * len(keys), 3.0), squeeze=False)
-    for ax, key in zip(axes[0], keys):
+    fig, axes = _panels(len(keys), height=3.0)
+    for ax, key in zip(axes, keys):
+        factor, label = _axis_scale(study, key.split("@")[0], [first["checks"][key]["y_ref"]])
         for i, (pick, res) in enumerate(val["points"].items()):
             c = res["checks"][key]
-            ax.axhspan(c["y_ref"] - c["delta"], c["y_ref"] + c["delta"], color="tab:green", alpha=0.15)
-            ax.axhline(c["y_ref"], color="tab:green", lw=1)
-            ax.scatter([i] * len(c["y_sim_runs"]), c["y_sim_runs"], color="tab:blue", s=16)
+            ax.axhspan((c["y_ref"] - c["delta"]) * factor, (c["y_ref"] + c["delta"]) * factor, color="tab:green",
+                       alpha=0.15)
+            ax.axhline(c["y_ref"] * factor, color="tab:green", lw=1)
+            ax.scatter([i] * len(c["y_sim_runs"]), np.asarray(c["y_sim_runs"], float) * factor, color="tab:blue",
+                       s=16)
             if c["predicted"] is not None:
-                ax.scatter([i], [c["predicted"]], marker="x", color="tab:red", s=40)
-        ax.set_xticks(range(len(val["points"])), list(val["points"]), fontsize=7)
-        ax.set_title(f"{key}\n(band: lab +- Delta; x: surrogate)", fontsize=8)
-        ax.tick_params(labelsize=7)
-    fig_set.add(fig, "verification", "Verification: YADE runs at the picked points against the lab targets")
+                ax.scatter([i], [c["predicted"] * factor], marker="x", color="tab:red", s=40)
+        ax.set_xticks(range(len(val["points"])), list(val["points"]), fontsize=6)
+        ax.set_ylabel(label, fontsize=7)
+        ax.set_title(f"{key}\n(band: lab +- Delta; x: surrogate)", fontsize=7)
+        ax.tick_params(labelsize=6)
+    fig.tight_layout()
+    fig_set.add(fig, "verification", "Verification: YADE runs (dots) at the picked points against the lab "
+                "targets")
 
 
-def _predicted_measured(fig_set: _Figures, val: dict) -> None:
+def _predicted_measured(fig_set: _Figures, study: Study, val: dict) -> None:
     """Per response: YADE at each pick against the lab at every condition (calibrated on: filled, held out: open)."""
     checks = [(pick, key, c) for pick, res in val["points"].items() for key, c in res["checks"].items()]
     if not any(c.get("held_out") for _, _, c in checks):
         return
     responses = list(dict.fromkeys(key.split("@")[0] for _, key, _ in checks))
-    fig, axes = plt.subplots(1, len(responses), figsize=(3.4 * len(responses), 3.2), squeeze=False)
-    for ax, response in zip(axes[0], responses):
+    fig, axes = _panels(len(responses), height=3.2, width=3.4)
+    for ax, response in zip(axes, responses):
         mine = [(pick, key, c) for pick, key, c in checks if key.split("@")[0] == response]
-        lo = min(min(c["y_ref"] - c["delta"], c["y_sim_mean"]) for _, _, c in mine)
-        hi = max(max(c["y_ref"] + c["delta"], c["y_sim_mean"]) for _, _, c in mine)
+        factor, label = _axis_scale(study, response, [c["y_ref"] for _, _, c in mine])
+        lo = min(min(c["y_ref"] - c["delta"], c["y_sim_mean"]) for _, _, c in mine) * factor
+        hi = max(max(c["y_ref"] + c["delta"], c["y_sim_mean"]) for _, _, c in mine) * factor
         ax.plot([lo, hi], [lo, hi], color="0.6", lw=1)
         for pick, key, c in mine:
-            ax.errorbar([c["y_ref"]], [c["y_sim_mean"]], xerr=[c["delta"]], fmt="o", capsize=2, ms=5,
-                        mfc="none" if c.get("held_out") else "tab:blue", color="tab:blue")
-            ax.annotate(key.split("@")[1], (c["y_ref"], c["y_sim_mean"]), fontsize=6)
-        ax.set_xlabel(f"lab {response}", fontsize=8)
-        ax.set_ylabel("YADE (verification)", fontsize=8)
-        ax.tick_params(labelsize=7)
+            ax.errorbar([c["y_ref"] * factor], [c["y_sim_mean"] * factor], xerr=[c["delta"] * factor], fmt="o",
+                        capsize=2, ms=5, mfc="none" if c.get("held_out") else "tab:blue", color="tab:blue")
+            ax.annotate(key.split("@")[1], (c["y_ref"] * factor, c["y_sim_mean"] * factor), fontsize=6)
+        ax.set_xlabel(f"lab {label}", fontsize=7)
+        ax.set_ylabel("YADE (verification)", fontsize=7)
+        ax.tick_params(labelsize=6)
+    fig.tight_layout()
     fig_set.add(fig, "predicted_measured", "Predicted against measured: filled = calibrated on, open = held out "
                 "(bars: lab +- Delta)")
 
@@ -206,31 +288,34 @@ def _scene_curves(fig_set: _Figures, study: Study, plots: dict, rows: pd.DataFra
                   name_of_figure: str) -> None:
     if rows.empty or not plots:
         return
-    fig, axes = plt.subplots(1, len(plots), figsize=(4.5 * len(plots), 3.3), squeeze=False)
+    fig, axes = _panels(len(plots), height=3.2, width=3.6)
     plotted = False
     for _, r in rows.iterrows():
         path = run_dir_of(study, r.run_id) / "series.csv"
         if not path.exists():
             continue
         s = pd.read_csv(path)
-        for ax, (name, (x, y, *group)) in zip(axes[0], plots.items()):
+        for ax, (name, (x, y, *group)) in zip(axes, plots.items()):
             part = s[s.series == name] if "series" in s.columns else s
             if part.empty or x not in part or y not in part:
                 continue
             label = f"{r.point_kind} {r.condition} rep {r.replicate}"
+            (fx, lx), (fy, ly) = _axis_scale(study, x, part[x]), _axis_scale(study, y, part[y])
             pieces = [g for _, g in part.groupby(group[0])] if group and group[0] in part else [part]
             color = None
             for piece in pieces:  # one line per group (e.g. per rock), one colour per run
-                color = ax.plot(piece[x], piece[y], lw=1, color=color, label=label)[0].get_color()
+                color = ax.plot(piece[x] * fx, piece[y] * fy, lw=1, color=color, label=label)[0].get_color()
                 label = None
-            ax.set_xlabel(x, fontsize=8)
-            ax.set_ylabel(y, fontsize=8)
-            ax.set_title(name, fontsize=8)
+            ax.set_xlabel(lx, fontsize=7)
+            ax.set_ylabel(ly, fontsize=7)
+            ax.set_title(name, fontsize=7)
             plotted = True
     if plotted:
-        for ax in axes[0]:
-            ax.legend(fontsize=6)
-            ax.tick_params(labelsize=7)
+        for ax in axes:
+            if len(rows) <= 8:
+                ax.legend(fontsize=5)
+            ax.tick_params(labelsize=6)
+        fig.tight_layout()
         fig_set.add(fig, name_of_figure, caption)
     else:
         plt.close(fig)
@@ -248,15 +333,19 @@ def _maps(fig_set: _Figures, study: Study, row: pd.Series) -> None:
         if part.empty:
             continue
         pieces = list(part.groupby(group[0])) if group else [(name, part)]
-        fig, axes = plt.subplots(1, len(pieces), figsize=(4.2 * len(pieces), 3.2), squeeze=False)
-        for ax, (key, piece) in zip(axes[0], pieces):
+        fig, axes = _panels(len(pieces), height=3.2, width=4.0)
+        factor, label = _axis_scale(study, value, part[value])
+        for ax, (key, piece) in zip(axes, pieces):
             grid = piece.pivot_table(index=y, columns=x, values=value)
-            mesh = ax.pcolormesh(grid.columns, grid.index, grid.to_numpy(), shading="nearest")
-            fig.colorbar(mesh, ax=ax).ax.tick_params(labelsize=6)
-            ax.set_xlabel(x, fontsize=8)
-            ax.set_ylabel(y, fontsize=8)
-            ax.set_title(f"{value}, {group[0]} {key}" if group else value, fontsize=8)
-            ax.tick_params(labelsize=7)
+            mesh = ax.pcolormesh(grid.columns, grid.index, grid.to_numpy() * factor, shading="nearest")
+            bar = fig.colorbar(mesh, ax=ax)
+            bar.ax.tick_params(labelsize=6)
+            bar.set_label(label, fontsize=6)
+            ax.set_xlabel(x, fontsize=7)
+            ax.set_ylabel(y, fontsize=7)
+            ax.set_title(f"{value}, {group[0]} {key}" if group else value, fontsize=7)
+            ax.tick_params(labelsize=6)
+        fig.tight_layout()
         fig_set.add(fig, f"map_{name}", f"{name} of run {row.run_id} ({row.point_kind}, {row.condition})")
 
 
@@ -289,10 +378,10 @@ def beverloo_table(study: Study, frame: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def _beverloo(fig_set: _Figures, study: Study, frame: pd.DataFrame) -> list[str]:
+def _beverloo(fig_set: _Figures, study: Study, frame: pd.DataFrame) -> list[dict]:
     table = beverloo_table(study, frame)
     if table.empty or "_fit" not in table:
-        return ["<p>no design point has finished runs at three or more outlet sizes</p>"]
+        return [_text("no design point has finished runs at three or more outlet sizes")]
     fig, ax = plt.subplots(figsize=(4.8, 3.4))
     for _, r in table.dropna(subset=["C"]).iterrows():
         xs = np.linspace(min(r["_x"]), max(r["_x"]), 50)
@@ -304,8 +393,8 @@ def _beverloo(fig_set: _Figures, study: Study, frame: pd.DataFrame) -> list[str]
     ax.legend(fontsize=6)
     fig_set.add(fig, "beverloo", "Beverloo fits over the outlet sweep")
     shown = table[[c for c in table.columns if not c.startswith("_")]]
-    return fig_set.take() + [_table(shown), f"<p>Published: {BEVERLOO_PUBLISHED}. A slot outlet uses the "
-                                            f"exponent 1.5 with the slot length; its C is not the circular C.</p>"]
+    return fig_set.take() + [_table(shown), _text(f"Published: {BEVERLOO_PUBLISHED}. A slot outlet uses the "
+                                                  "exponent 1.5 with the slot length; its C is not the circular C.")]
 
 
 def point_load_strength(force_n, size_m):
@@ -340,7 +429,7 @@ def size_effect_table(study: Study, frame: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def _size_effect(fig_set: _Figures, study: Study, frame: pd.DataFrame) -> list[str]:
+def _size_effect(fig_set: _Figures, study: Study, frame: pd.DataFrame) -> list[dict]:
     table = size_effect_table(study, frame)
     spec = study.raw["report"]["size_effect"]
     fig, axes = plt.subplots(1, 2, figsize=(8.4, 3.3))
@@ -402,13 +491,13 @@ def expectation_table(study: Study, frame: pd.DataFrame) -> pd.DataFrame:
     return table[[c for c in fixed if c in table.columns] + sorted(seen, key=place)]
 
 
-def _expectations(fig_set: _Figures, study: Study, frame: pd.DataFrame) -> list[str]:
+def _expectations(fig_set: _Figures, study: Study, frame: pd.DataFrame) -> list[dict]:
     """The expectation table and its figure, then the design runs' series and the first run's maps."""
     table = expectation_table(study, frame)
     specs = study.raw["report"]["expectations"]
-    fig, axes = plt.subplots(1, len(specs), figsize=(3.4 * len(specs), 3.0), squeeze=False)
+    fig, axes = _panels(len(specs))
     ok = frame[(frame.status == "ok") & ~frame.plan.str.startswith("@")] if len(frame) else frame
-    for ax, spec, (_, row) in zip(axes[0], specs, table.iterrows()):
+    for ax, spec, (_, row) in zip(axes, specs, table.iterrows()):
         if len(ok):
             order = spec.get("order") or sorted(ok[spec["x"]].dropna().unique())
             pos = {v: k for k, v in enumerate(order)}
@@ -429,6 +518,43 @@ def _expectations(fig_set: _Figures, study: Study, frame: pd.DataFrame) -> list[
     return fig_set.take() + [_table(table)]
 
 
+
+def _summary(study: Study, cal: dict | None, val: dict | None, stages: list[str]) -> dict:
+    """What the page says first: per pick its verdict, probability, targets, parameters and next step."""
+    if not cal:
+        missing = [s for s in ("screen", "fit", "calibrate") if s not in stages]
+        return {"stage": "run " + ", ".join(f"`dem-cal {s}`" for s in missing) if missing else "nothing stored",
+                "picks": []}
+    units = study.unit_of
+    picks = []
+    verified = (val or {}).get("points", {})
+    for name in (list(verified) or list(cal["picks"])):
+        p = cal["picks"][name]
+        point = verified.get(name)
+        rows = []
+        keys = list(point["checks"]) if point else list(p["predicted"])
+        for key in keys:
+            unit = units(key.split("@")[0])
+            c = point["checks"][key] if point else {}
+            p_key = p["probability_per_target"].get(key)
+            rows.append({"key": key, "held_out": c.get("held_out", False),
+                         "lab": engineering(c.get("y_ref", cal["targets"].get(key)), unit),
+                         "delta": engineering(c.get("delta"), unit, like=c.get("y_ref")),
+                         "yade": engineering(c.get("y_sim_mean"), unit, like=c.get("y_ref")),
+                         "runs": ", ".join(engineering(v, unit, like=c.get("y_ref")) for v in c.get("y_sim_runs", [])),
+                         "surrogate": engineering(p["predicted"].get(key), unit, like=c.get("y_ref")),
+                         "eps": f"{c['eps']:.3f}" if c.get("eps") is not None else "",
+                         "p": f"{p_key:.2f}" if p_key is not None else "",
+                         "within": ("yes" if c["congruent"] else "no") if point else "not verified"})
+        verdict = ("congruent" if point["congruent"] else "NOT congruent") if point else "not verified"
+        picks.append({"name": name, "verdict": verdict, "congruent": bool(point and point["congruent"]),
+                      "probability": f"{p['probability']:.2f}",
+                      "replicates": study.calibration["replicates"] if point else None, "targets": rows,
+                      "parameters": [(n, engineering(v, units(n))) for n, v in p["natural"].items()],
+                      "next_step": point.get("next_step") if point else "verify it: `dem-cal validate`"})
+    return {"stage": "calibrated", "picks": picks, "identifiability": cal["identifiability"]["words"]}
+
+
 def report(study: Study) -> Path:
     """Write ``<study_dir>/report/report.html`` from what the store holds; stages not run are said so."""
     folder = study.study_dir / "report"
@@ -437,36 +563,31 @@ def report(study: Study) -> Path:
         screen, fitted = store.analysis("screen"), store.analysis("fit")
         cal, val = store.analysis("calibrate"), store.analysis("validate")
         plans = store.plans()
+    stages = [n for n, a in (("screen", screen), ("fit", fitted), ("calibrate", cal), ("validate", val)) if a]
     frame = results_frame(study)
-    sections = [f"<h1>dem-cal report: {html.escape(study.name)}</h1>",
-                f"<p>Scene <b>{', '.join(s.name for s in study.scenes)}</b> at fidelity <b>{study.fidelity}</b>; "
-                f"{len(frame)} jobs, {int((frame.status == 'ok').sum()) if len(frame) else 0} finished ok.</p>",
-                "<h2>Design and responses</h2>"]
-    sections.append(_table(pd.DataFrame([{"plan": p["plan"], "family": p["family"], "factors": ", ".join(p["factors"]),
-                                          "runs": int((frame.plan == p["plan"]).sum()) if len(frame) else 0}
-                                         for p in plans])))
+    sections = []
+    design = [_table(pd.DataFrame([{"plan": p["plan"], "family": p["family"], "factors": ", ".join(p["factors"]),
+                                    "runs": int((frame.plan == p["plan"]).sum()) if len(frame) else 0}
+                                   for p in plans]))]
     if len(frame):
         cols = ["plan", "point", "point_kind", "condition", "replicate", "status", "failure_class"] + \
                [f.name for f in study.factors] + study.responses + ["wall_time_s"]
-        sections.append(f"<details><summary>all {len(frame)} jobs</summary>{_table(frame[cols])}</details>")
-    sections.append("<h2>Screening</h2>")
+        design.append(_table(_in_units(study, frame[cols]), folded=f"all {len(frame)} jobs"))
+    sections.append({"title": "Design and responses", "blocks": design})
+    blocks = []
     if screen:
         _effects(figs, screen)
-        sections += figs.take()
-        sections.append(_table(pd.DataFrame([{"response": r, "active factors": ", ".join(v["active"])}
-                                             for r, v in screen["responses"].items()])))
-    else:
-        sections.append("<p>not run (<code>dem-cal screen</code>)</p>")
-    if (study.raw.get("report") or {}).get("beverloo") and len(frame):
-        sections.append("<h2>Beverloo</h2>")
-        sections += _beverloo(figs, study, frame)
-    if (study.raw.get("report") or {}).get("expectations"):
-        sections.append("<h2>Expectations</h2>")
-        sections += _expectations(figs, study, frame)
-    if (study.raw.get("report") or {}).get("size_effect"):
-        sections.append("<h2>Size effect</h2>")
-        sections += _size_effect(figs, study, frame)
-    sections.append("<h2>Surrogates</h2>")
+        blocks = figs.take() + [_table(pd.DataFrame([{"response": r, "active factors": ", ".join(v["active"])}
+                                                     for r, v in screen["responses"].items()]))]
+    sections.append({"title": "Screening", "blocks": blocks or [_text("not run (dem-cal screen)")]})
+    extra = study.raw.get("report") or {}
+    if extra.get("beverloo") and len(frame):
+        sections.append({"title": "Beverloo", "blocks": _beverloo(figs, study, frame)})
+    if extra.get("expectations"):
+        sections.append({"title": "Expectations", "blocks": _expectations(figs, study, frame)})
+    if extra.get("size_effect"):
+        sections.append({"title": "Size effect", "blocks": _size_effect(figs, study, frame)})
+    blocks = [_text("not run (dem-cal fit)")]
     if fitted:
         quality = pd.DataFrame([{"model": k, "runs": m["runs"], "terms": len(m.get("terms", [])) or None,
                                  "R2": m.get("r2"), "adj R2": m.get("adj_r2"), "Q2": m.get("q2"),
@@ -474,65 +595,61 @@ def report(study: Study) -> Path:
                                  "Kriging Q2": m.get("kriging_q2"),
                                  "lack-of-fit p": (m.get("lack_of_fit") or {}).get("p_value")}
                                 for k, m in fitted["models"].items()])
-        sections.append(_table(quality))
+        blocks = [_table(quality)]
         sobol = pd.DataFrame([{"model": k, **{f"S1 {f}": v for f, v in m["sobol"].get("S1", {}).items()},
                                **{f"ST {f}": v for f, v in m["sobol"].get("ST", {}).items()}}
                               for k, m in fitted["models"].items() if "sobol" in m])
         if len(sobol):
-            sections.append("<p>Sobol indices on the surrogates (SALib, coded box): first order S1, total ST</p>")
-            sections.append(_table(sobol))
+            blocks += [_text("Sobol indices on the surrogates (SALib, coded box): first order S1, total ST"),
+                       _table(sobol)]
         keys = [k for k in fitted["models"] if any(k.startswith(t.response + "@") for t in study.targets)] or \
             list(fitted["models"])[:3]
-        _parity(figs, fitted, keys)
-        _surfaces(figs, fitted, keys)
-        sections += figs.take()
-    else:
-        sections.append("<p>not run (<code>dem-cal fit</code>)</p>")
-    sections.append("<h2>Calibration</h2>")
+        _parity(figs, study, fitted, keys)
+        blocks += figs.take()
+    sections.append({"title": "Surrogates", "blocks": blocks})
+    blocks = [_text("not run (dem-cal calibrate)")]
     if cal:
+        _congruence_map(figs, study, cal)
         _fronts(figs, cal)
-        sections += figs.take()
-        sections.append(_table(pd.DataFrame([{"pick": k, "f1": p["f1"], "P(congruent)": p["probability"],
-                                              **p["natural"], **p["predicted"]}
-                                             for k, p in cal["picks"].items()])))
+        picks = pd.DataFrame([{"pick": k, "f1": p["f1"], "P(congruent)": p["probability"], **p["natural"],
+                               **p["predicted"]} for k, p in cal["picks"].items()])
         ident = cal["identifiability"]
-        sections.append(f"<p><b>Identifiability.</b> {html.escape(ident['words'])}. Local sensitivity at the "
-                        f"robust pick: rank {ident['rank']} of {len(cal['factors'])}, condition number "
-                        f"{ident['condition']:.3g}; {ident['congruent_share']:.1%} of {ident['sampled']} sampled "
-                        "points meet every target on the surrogates.</p>")
-        sections.append(_table(pd.DataFrame([{"factor": n, "share of its range the congruent set spans": v,
-                                              "pinned": n in ident["pinned"]} for n, v in ident["span"].items()])))
-    else:
-        sections.append("<p>not run (<code>dem-cal calibrate</code>)</p>")
-    sections.append("<h2>Verification</h2>")
+        blocks = figs.take() + [_table(_in_units(study, picks.rename(columns=lambda c: c.split("@")[0]
+                                                                     if "@" in c else c))),
+                                _text(f"Identifiability: {ident['words']}. Local sensitivity at the robust pick: "
+                                      f"rank {ident['rank']} of {len(cal['factors'])}, condition number "
+                                      f"{ident['condition']:.3g}; {ident['congruent_share']:.1%} of "
+                                      f"{ident['sampled']} sampled points meet every target on the surrogates."),
+                                _table(pd.DataFrame([{"factor": n, "share of its range the congruent set spans": v,
+                                                      "pinned": n in ident["pinned"]}
+                                                     for n, v in ident["span"].items()]))]
+    sections.append({"title": "Calibration", "blocks": blocks})
+    blocks = [_text("not run (dem-cal validate)")]
     if val:
-        _verification(figs, val)
-        _predicted_measured(figs, val)
+        _verification(figs, study, val)
+        _predicted_measured(figs, study, val)
         checked = frame[(frame.plan == VALIDATE_PLAN) & (frame.status == "ok")]
         _curves(figs, study, checked, "Series of the verification runs")
         if len(checked):
             _maps(figs, study, checked.iloc[0])
-        sections += figs.take()
-        rows = [{"pick": pick, "response": key, "lab": c["y_ref"], "Delta": c["delta"], "YADE mean": c["y_sim_mean"],
-                 "surrogate": c["predicted"], "eps": c["eps"], "congruent": c["congruent"],
-                 "held out": bool(c.get("held_out"))}
-                for pick, res in val["points"].items() for key, c in res["checks"].items()]
-        sections.append(_table(pd.DataFrame(rows)))
+        blocks = figs.take()
+        if val.get("rounds"):
+            blocks += [_text(f"Sequential rounds: {len(val['rounds'])}, {val['round_runs']} runs"),
+                       _table(pd.DataFrame([{"round": r["round"], "points": r["points"], "runs": r["runs"],
+                                             **{f"P {k}": v for k, v in r["probability"].items()},
+                                             **{f"congruent {k}": v for k, v in r["congruent"].items()}}
+                                            for r in val["rounds"]]))]
         verdict = ", ".join(f"{k}: {'congruent' if v else 'NOT congruent'}" for k, v in val["congruent"].items())
-        sections.append(f"<p><b>Pragmatic congruence</b> |y_ref - y_sim| &le; &Delta; (calibration targets): "
-                        f"{verdict}</p>")
+        blocks.append(_text(f"Pragmatic congruence |y_ref - y_sim| <= Delta (calibration targets): {verdict}"))
         for pick, res in val["points"].items():
             held = res.get("held_out_congruent") or {}
             if held:
-                hits = sum(held.values())
-                sections.append(f"<p><b>Held-out predictions</b> ({pick}): {hits} of {len(held)} congruent: "
-                                + ", ".join(f"{k} {'yes' if v else 'no'}" for k, v in held.items()) + "</p>")
-    else:
-        sections.append("<p>not run (<code>dem-cal validate</code>)</p>")
-    style = ("body{font-family:sans-serif;max-width:1100px;margin:auto} table.t{border-collapse:collapse;"
-             "font-size:12px} table.t td,table.t th{padding:2px 6px;border-bottom:1px solid #ddd}"
-             " figure{display:inline-block;margin:6px}")
+                blocks.append(_text(f"Held-out predictions ({pick}): {sum(held.values())} of {len(held)} "
+                                    "congruent: " + ", ".join(f"{k} {'yes' if v else 'no'}" for k, v in held.items())))
+    sections.append({"title": "Verification", "blocks": blocks})
     path = folder / "report.html"
-    path.write_text(f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{html.escape(study.name)}</title>"
-                    f"<style>{style}</style></head><body>{''.join(sections)}</body></html>")
+    path.write_text(_TEMPLATES.get_template("report.html.j2").render(
+        title=f"dem-cal report: {study.name}", scenes=", ".join(s.name for s in study.scenes),
+        fidelity=study.fidelity, jobs=len(frame), finished=int((frame.status == "ok").sum()) if len(frame) else 0,
+        summary=_summary(study, cal, val, stages), sections=sections))
     return path

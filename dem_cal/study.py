@@ -350,6 +350,17 @@ class Study:
         """Whether the scene of ``condition`` has ``response`` (a disc has no UCS)."""
         return response in self.scene_of(condition).responses
 
+    def unit_of(self, name: str) -> str:
+        """The SI unit of a parameter or response of any of the study's scenes, else the one its name ends in."""
+        from dem_cal.units import unit_from_name
+
+        for scene in self.scenes:
+            if name in scene.parameters:
+                return scene.parameters[name].unit
+            if name in scene.responses:
+                return scene.responses[name].get("unit", "-")
+        return unit_from_name(name)
+
     @property
     def design_conditions(self) -> list[Condition]:
         """The conditions the design plans run at and the calibration fits (all but the held-out ones)."""

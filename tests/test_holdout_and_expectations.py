@@ -57,7 +57,7 @@ def test_held_out_conditions_are_predicted_not_calibrated_on(tmp_path, fault_sce
     assert point["held_out_congruent"] == {"y@predict_here": False}  # 1.44 is not 1.0 +- 5 %
     assert val["congruent"] == {"min_f1": True}  # judged on what it was calibrated on
     html = (study.study_dir / "report" / "report.html").read_text()
-    assert "Held-out predictions</b> (min_f1): 0 of 1 congruent" in html
+    assert "Held-out predictions (min_f1): 0 of 1 congruent" in html
     assert "Predicted against measured" in html
 
 
@@ -191,6 +191,6 @@ def test_declared_heat_maps_are_drawn_one_panel_per_group(tmp_path, fault_scenes
     (run / "series.csv").write_text("\n".join(lines) + "\n")
     figs = _Figures(tmp_path / "figs")
     _maps(figs, study, pd.Series({"run_id": "r1", "point_kind": "factorial", "condition": "fit_here"}))
-    html = figs.take()
-    assert len(html) == 1 and "pmap of run r1" in html[0]
+    blocks = figs.take()
+    assert len(blocks) == 1 and "pmap of run r1" in blocks[0]["caption"]
     assert (tmp_path / "figs" / "map_pmap.png").stat().st_size > 1000

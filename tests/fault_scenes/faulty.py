@@ -2,7 +2,8 @@
 
 It runs in YADE's Python through the real scene_kit (copied beside it by the
 tests) but simulates nothing: ``mode`` picks the fault; ``noise_m2`` adds a
-seeded normal scatter to y (a stand-in for the seed scatter of a packing).  Not a physics test.
+seeded normal scatter to y (a stand-in for the seed scatter of a packing), ``offset_m2`` a second
+factor y depends on (y = x^2 + offset).  Not a physics test.
 """
 import os
 import random
@@ -41,7 +42,7 @@ def simulate(ctx):
         raise SceneFailure("exploded", "injected: blew up at x > 0")
     time.sleep(ctx.params["sleep_s"])
     noise = ctx.params.get("noise_m2", 0.0) * random.Random("%d:%r" % (ctx.seed, x)).gauss(0.0, 1.0)
-    return {"responses": {"y": x * x + noise}, "diagnostics": {}}
+    return {"responses": {"y": x * x + ctx.params.get("offset_m2", 0.0) + noise}, "diagnostics": {}}
 
 
 if __name__ == "__main__":
