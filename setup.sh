@@ -15,6 +15,7 @@ need_apt=()
 [ -x /usr/bin/yade ] && ls /usr/lib/*/yade*/py/yade/__init__.py >/dev/null 2>&1 || need_apt+=(yade)
 /usr/bin/python3 -c 'import ensurepip, venv' 2>/dev/null || need_apt+=(python3-venv)
 /usr/bin/python3 -c 'import scipy' 2>/dev/null || need_apt+=(python3-scipy)  # the meta-particle helpers (graphs, k-d trees)
+/usr/bin/python3 -c 'import yaml' 2>/dev/null || need_apt+=(python3-yaml)  # material cards in a YADE script (yade_scenes/card_rock.py)
 command -v ss >/dev/null || need_apt+=(iproute2)
 command -v pgrep >/dev/null || need_apt+=(procps)
 if [ "$mode" = test ]; then  # the report's browser test: Debian's headless Chromium and its driver

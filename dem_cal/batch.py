@@ -75,8 +75,9 @@ def run_dir_of(study: Study, run_id: str) -> Path:
 
 
 def run(study: Study, plans: Iterable[str] | None = None, retry_failed: bool = False, wait: bool = False,
-        on_event: Event | None = None) -> BatchResult:
-    """Run what the study's plans still miss; return counts.  Events: start, done, retry."""
+        on_event: Event | None = None, vtk_every_steps: int = 0) -> BatchResult:
+    """Run what the study's plans still miss; return counts.  Events: start, done, retry.
+    ``vtk_every_steps`` > 0: the runs write VTK frames (``runner.write_params``)."""
     emit = on_event or (lambda kind, data: None)
     t0 = time.perf_counter()
     plan(study)
@@ -108,7 +109,7 @@ def run(study: Study, plans: Iterable[str] | None = None, retry_failed: bool = F
         def submit(row: dict) -> None:
             rd = run_dir_of(study, row["run_id"])
             try:
-                write_params(rd, row)
+                write_params(rd, row, vtk_every_steps)
             except OSError as exc:  # a full disk fails this run, not the batch
                 failed: Future = Future()
                 failed.set_result(io_failure(f"cannot write {rd / 'params.json'}: {exc}"))

@@ -29,6 +29,7 @@ from optim import congruent, l2_error, normalised_error, pareto_mask, tolerance
 from optim.pareto import knee_index, nsga2, utopia_index, weighted_sweep
 
 PENALTY = 1e3
+MATERIAL_PICK = "material"  # the one point a study without factors verifies: its material card's rock
 MIN_SPACING = 0.1  # coded distance (max norm) between the points of one sequential batch
 
 
@@ -265,7 +266,7 @@ def next_step(point: dict) -> str:
     """What to do after a verification, from how it missed: the seeds' scatter against Delta, the
     surrogate against YADE, or a target the surrogate cannot reach in the box."""
     if point["congruent"]:
-        return "verified congruent: write the material card (`dem-cal card`) and use the rock"
+        return "verified congruent: write its material card (`dem-cal export STUDY --material PICK`) and use the rock"
     advice = []
     for key, c in point["checks"].items():
         if c["held_out"] or c["congruent"]:
@@ -391,7 +392,7 @@ def sequential_validate(study: Study, budget: int, on_event=None) -> dict:
     batch_size = max(1, int(study.executor.get("jobs") or 1))
     replicates = study.calibration["replicates"]
     rounds = []
-    while not any(result["congruent"].values()):
+    while study.factors and not any(result["congruent"].values()):  # a card's rock has nothing to move
         cost = (batch_size * len(study.design_conditions)
                 + len(result["congruent"]) * len(study.conditions) * replicates)
         if used + cost > budget:
@@ -420,15 +421,21 @@ def sequential_validate(study: Study, budget: int, on_event=None) -> dict:
 
 
 def validate(study: Study, on_event=None) -> dict:
-    """Run YADE at the picked points with replicates; compare with surrogate and lab; stored as ``validate``."""
+    """Run YADE at the picked points with replicates; compare with surrogate and lab; stored as ``validate``.
+
+    A study without factors verifies its material card: one point, the card's rock (pick ``material``)."""
     with Store(study.study_dir / "store.sqlite") as store:
         cal = store.analysis("calibrate")
-    if cal is None:
+    if not study.factors:
+        cal = {"picks": {MATERIAL_PICK: {"coded": [], "natural": {}, "predicted": {}}}}
+        chosen = [MATERIAL_PICK]
+    elif cal is None:
         raise StageOrderError(f"{study.path}: `dem-cal calibrate` first.")
-    chosen = list(dict.fromkeys(study.calibration["verify"]))
+    else:
+        chosen = list(dict.fromkeys(study.calibration["verify"]))
     picks = [(name, cal["picks"][name]["coded"], cal["picks"][name]["natural"]) for name in chosen]
     jobs = _stage_plan(study, VALIDATE_PLAN, "verification", picks, study.calibration["replicates"], holdout=True)
-    batch.run(study, plans=[VALIDATE_PLAN], on_event=on_event)
+    batch.run(study, plans=[VALIDATE_PLAN], on_event=on_event, vtk_every_steps=study.calibration["vtk_every_steps"])
     frame = finished_runs(study, plans=[VALIDATE_PLAN])
     results = {}
     for p, name in enumerate(chosen):

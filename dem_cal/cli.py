@@ -109,7 +109,7 @@ def plan_cmd(st: study_mod.Study) -> None:
 def _progress_printer():
     """A progress bar on a terminal; elsewhere (nohup, CI, a pipe) one line per finished run with the time
     left, so that a log shows a batch moving."""
-    state = {"bar": None, "done": 0, "todo": 0, "t0": 0.0}
+    state = {"bar": None, "done": 0, "failed": 0, "todo": 0, "t0": 0.0}
 
     def on_event(kind: str, data: dict) -> None:
         if kind == "start":
@@ -117,7 +117,7 @@ def _progress_printer():
                        f"from run directories, {data['todo']} to run on {data['jobs']} parallel jobs")
             if data.get("dashboard"):
                 click.echo(f"Dask dashboard: {data['dashboard']}")
-            state.update(todo=data["todo"], done=0, t0=time.monotonic())
+            state.update(todo=data["todo"], done=0, failed=0, t0=time.monotonic())
             if data["todo"] and sys.stderr.isatty():
                 state["bar"] = click.progressbar(length=data["todo"], label="running", show_eta=True,
                                                  show_pos=True, file=sys.stderr)
@@ -125,6 +125,7 @@ def _progress_printer():
         elif kind == "done":
             state["done"] += 1
             if data["status"] != "ok":
+                state["failed"] += 1
                 click.echo(f"\n  run {data['run_id']} failed ({data['failure_class']}): "
                            f"{(data['reason'] or '').strip().splitlines()[-1][:200] if data['reason'] else ''}",
                            err=True)
@@ -133,7 +134,8 @@ def _progress_printer():
             else:
                 elapsed = time.monotonic() - state["t0"]
                 left = elapsed / state["done"] * (state["todo"] - state["done"])
-                click.echo(f"  {state['done']}/{state['todo']} runs finished ({data['run_id']} {data['status']}), "
+                click.echo(f"  {state['done']}/{state['todo']} runs finished, {state['failed']} failed "
+                           f"({data['run_id']} {data['status']}), "
                            f"{elapsed:.0f} s so far, about {left:.0f} s left", err=True)
         elif kind == "retry":
             click.echo(f"\n  run {data['run_id']} {data['failure_class']}: retrying", err=True)
@@ -185,13 +187,22 @@ def status_cmd(st: study_mod.Study, as_json: bool) -> None:
 
 
 @study_command("export")
-@click.option("-o", "--output", type=click.Path(dir_okay=False, path_type=Path), required=True,
-              help="Output file (.csv or .parquet).")
+@click.option("-o", "--output", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Output file: .csv or .parquet for the results (required); the card's YAML file with "
+                   "--material (default: <study_dir>/material_card.yaml).")
 @click.option("--format", "fmt", type=click.Choice(["csv", "parquet"]), default=None)
-def export_cmd(st: study_mod.Study, output: Path, fmt: str | None) -> None:
-    """Write the design and the responses of STUDY_FILE as CSV or Parquet."""
-    path = results.export(st, output, fmt)
-    click.echo(f"wrote {path}")
+@click.option("--material", "pick", default=None, metavar="PICK",
+              help="Write the material card of this verified pick instead (e.g. max_probability; `material` "
+                   "for a study that verified a card).")
+def export_cmd(st: study_mod.Study, output: Path | None, fmt: str | None, pick: str | None) -> None:
+    """Write the design and the responses of STUDY_FILE as CSV or Parquet, or with --material the
+    calibrated rock of a verified pick as a material card (YAML) for a YADE script or another study."""
+    if pick is not None:
+        click.echo(f"wrote {cards.write_card(st, pick, output)}")
+        return
+    if output is None:
+        raise click.UsageError("give -o/--output FILE (.csv or .parquet), or --material PICK for a material card.")
+    click.echo(f"wrote {results.export(st, output, fmt)}")
 
 
 @study_command("screen")
@@ -249,18 +260,8 @@ def validate_cmd(st: study_mod.Study, budget: int | None = None) -> None:
         click.echo(f"{name}: {'congruent' if r['congruent'] else 'NOT congruent'}")
         for key, c in r["checks"].items():
             tail = (f"held out: {'congruent' if c['congruent'] else 'NOT congruent'}" if c.get("held_out")
-                    else f"surrogate {c['predicted']:.4g}")
+                    else f"surrogate {c['predicted']:.4g}" if c["predicted"] is not None else "")
             click.echo(f"  {key:40s} lab {c['y_ref']:.4g} +- {c['delta']:.3g}  YADE {c['y_sim_mean']:.4g}  {tail}")
-
-
-@study_command("card")
-@click.option("--pick", default=None, help="The verified pick (default: the first the study verifies).")
-@click.option("-o", "--output", type=click.Path(dir_okay=False, path_type=Path), default=None,
-              help="Output file (default: <study_dir>/material_card.json).")
-def card_cmd(st: study_mod.Study, pick: str | None, output: Path | None) -> None:
-    """Write the material card of a verified pick: the calibrated rock's parameters, its fidelity and its
-    verification, for a YADE script or another study's `material:`."""
-    click.echo(f"wrote {cards.write_card(st, pick, output)}")
 
 
 @study_command("report")
@@ -293,6 +294,10 @@ def all_cmd(ctx: click.Context, study_file: Path, study_dir: Path | None, execut
                     raise
                 click.echo("(no plan takes its factors from the screening: `all` goes on without it)", err=True)
 
+    if not st.factors:  # a material card's rock to verify
+        stage(validate_cmd)
+        stage(report_cmd)
+        return
     stage(plan_cmd)
     stage(run_cmd, plans=(), retry_failed=False, wait=False)
     if any(study_mod.is_two_level(p) for p in st.plans):
@@ -300,12 +305,12 @@ def all_cmd(ctx: click.Context, study_file: Path, study_dir: Path | None, execut
         stage(screen_cmd, optional=not needed)  # a two-level sweep too small to screen still gets its report
         if needed:
             stage(run_cmd, plans=(), retry_failed=False, wait=False)
-    stage(export_cmd, output=st.study_dir / "results.csv", fmt=None)
+    stage(export_cmd, output=st.study_dir / "results.csv", fmt=None, pick=None)
     stage(fit_cmd)
     if st.targets:
         stage(calibrate_cmd)
         stage(validate_cmd)
-        stage(card_cmd, pick=None, output=None)
+        stage(export_cmd, output=None, fmt=None, pick=st.calibration["verify"][0])
     stage(report_cmd)
 
 
@@ -345,12 +350,15 @@ def scenes_cmd(as_json: bool) -> None:
               help="Where the scratch run directory goes (default: a new temporary folder).")
 @click.option("--timeout", "timeout_s", default=3600.0, show_default=True, help="Seconds before the run is killed.")
 @click.option("--json", "as_json", is_flag=True)
+@click.option("--vtk", "vtk", is_flag=True, help="Write VTK frames for ParaView into <run directory>/vtk/.")
+@click.option("--vtk-every", "vtk_every", default=2000, show_default=True, type=click.IntRange(1),
+              help="Steps between two VTK frames (with --vtk; the last state is always written).")
 @_reported
 def try_cmd(scene: str, sets: tuple[str, ...], fidelity: str, seed: int, workdir: Path | None, timeout_s: float,
-            as_json: bool) -> None:
+            as_json: bool, vtk: bool, vtk_every: int) -> None:
     """Run SCENE once in a scratch directory and print its responses."""
     out = trying.try_scene(scene, trying.parse_sets(list(sets)), fidelity=fidelity, seed=seed, workdir=workdir,
-                           timeout_s=timeout_s)
+                           timeout_s=timeout_s, vtk_every_steps=vtk_every if vtk else 0)
     if as_json:
         click.echo(json.dumps(out, indent=1, default=str))
     else:
@@ -359,6 +367,8 @@ def try_cmd(scene: str, sets: tuple[str, ...], fidelity: str, seed: int, workdir
         for k, v in out["responses"].items():
             click.echo(f"  {k:28s} {v:.6g}" if isinstance(v, (int, float)) else f"  {k:28s} {v}")
         click.echo(f"  wall time {out['wall_time_s']:.1f} s; run directory {out['run_dir']}")
+        if vtk:
+            click.echo(f"  VTK frames: {Path(out['run_dir']) / 'vtk' / 'frames.pvd'}")
     if out["status"] != "ok":
         sys.exit(EXIT_RUNS_FAILED)
 

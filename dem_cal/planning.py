@@ -104,6 +104,8 @@ def expand(study: Study, active: list[str] | None = None) -> list[PlannedPlan]:
     A plan with ``factors_from: screen`` takes ``active`` (the screening result); without one
     it is left out until ``dem-cal screen`` has run.
     """
+    if not study.plans:  # a study without factors: its material card's rock, verified by `validate` alone
+        return []
     source = str(study.path)
     space = factor_space(study)
     hashes = study.code_hashes()

@@ -21,7 +21,7 @@ import pandas as pd  # noqa: E402
 
 from dem_cal.analysis import VALIDATE_PLAN  # noqa: E402
 from dem_cal.batch import run_dir_of  # noqa: E402
-from dem_cal.calibration import target_delta  # noqa: E402
+from dem_cal.calibration import MATERIAL_PICK, target_delta  # noqa: E402
 from dem_cal.correlations import beverloo_fit  # noqa: E402
 from dem_cal.results import results_frame  # noqa: E402
 from dem_cal.store import Store  # noqa: E402
@@ -321,6 +321,53 @@ def _scene_curves(fig_set: _Figures, study: Study, plots: dict, rows: pd.DataFra
         plt.close(fig)
 
 
+def _snapshots(fig_set: _Figures, study: Study, rows: pd.DataFrame) -> None:
+    """The particles at the end of the first run of each scene (its ``particles`` series), seen along the
+    axis the assembly is thinnest in; coloured by fragment when the bonds left two or more, else by broken
+    bonds (bonded rock), else by radius."""
+    from matplotlib.collections import EllipseCollection
+
+    for scene in study.scenes:
+        for _, r in rows[[study.scene_of(c) is scene for c in rows.condition]].iterrows():
+            path = run_dir_of(study, r.run_id) / "series.csv"
+            s = pd.read_csv(path) if path.exists() else pd.DataFrame()
+            part = s[s.series == "particles"] if "series" in s else s
+            if len(part):
+                break
+        else:
+            continue
+        xyz = part[["x_m", "y_m", "z_m"]].to_numpy(float)
+        shown = sorted(np.argsort(np.ptp(xyz, axis=0))[1:])  # drop the thinnest axis
+        fragments = part.fragment[part.fragment >= 0]
+        sizes = fragments.value_counts()
+        if (sizes >= 5).sum() >= 2:
+            big = {f: k for k, f in enumerate(sizes[sizes >= 5].index)}
+            value, label, cmap = part.fragment.map(lambda f: big.get(f, -1)).to_numpy(float), "fragment", "tab20"
+        elif len(fragments):
+            value, label, cmap = part.broken_bonds.to_numpy(float), "broken bonds of the sphere", "inferno_r"
+        else:
+            value, label, cmap = part.radius_m.to_numpy(float) * 1e3, "radius [mm]", "viridis"
+        order = np.argsort(xyz[:, 3 - sum(shown)])  # far spheres first, near ones drawn over them
+        fig, ax = plt.subplots(figsize=(5.0, 4.2))
+        d = 2e3 * part.radius_m.to_numpy(float)[order]
+        circles = EllipseCollection(d, d, np.zeros_like(d), units="xy", offsets=1e3 * xyz[order][:, shown],
+                                    offset_transform=ax.transData, cmap=cmap, edgecolors="0.3", linewidths=0.2)
+        circles.set_array(value[order])
+        ax.add_collection(circles)
+        ax.autoscale_view()
+        ax.set_aspect("equal")
+        bar = fig.colorbar(circles, ax=ax)
+        bar.set_label(label, fontsize=7)
+        bar.ax.tick_params(labelsize=6)
+        axes_names = "xyz"
+        ax.set_xlabel(f"{axes_names[shown[0]]} [mm]", fontsize=7)
+        ax.set_ylabel(f"{axes_names[shown[1]]} [mm]", fontsize=7)
+        ax.tick_params(labelsize=6)
+        ax.set_title(f"{scene.name}: {r.run_id} ({r.condition}, rep {r.replicate}), end of run", fontsize=7)
+        fig_set.add(fig, f"particles_{scene.name}", f"The particles of a verification run of {scene.name} at its "
+                    f"end, seen along {axes_names[3 - sum(shown)]}, coloured by {label}")
+
+
 def _maps(fig_set: _Figures, study: Study, row: pd.Series) -> None:
     """The scene's declared heat maps (``maps`` in its JSON) of one run, a panel per group value."""
     path = run_dir_of(study, row.run_id) / "series.csv"
@@ -521,10 +568,14 @@ def _expectations(fig_set: _Figures, study: Study, frame: pd.DataFrame) -> list[
 
 def _summary(study: Study, cal: dict | None, val: dict | None, stages: list[str]) -> dict:
     """What the page says first: per pick its verdict, probability, targets, parameters and next step."""
-    if not cal:
+    if not cal and not (val and not study.factors):
         missing = [s for s in ("screen", "fit", "calibrate") if s not in stages]
         return {"stage": "run " + ", ".join(f"`dem-cal {s}`" for s in missing) if missing else "nothing stored",
                 "picks": []}
+    if not study.factors:  # a material card's rock, verified: no surrogate, its values are the fixed ones
+        cal = {"picks": {MATERIAL_PICK: {"natural": study.fixed, "predicted": {}, "probability": None,
+                                         "probability_per_target": {}}},
+               "targets": {}, "identifiability": {"words": "the card's rock: nothing calibrated here"}}
     units = study.unit_of
     picks = []
     verified = (val or {}).get("points", {})
@@ -548,7 +599,7 @@ def _summary(study: Study, cal: dict | None, val: dict | None, stages: list[str]
                          "within": ("yes" if c["congruent"] else "no") if point else "not verified"})
         verdict = ("congruent" if point["congruent"] else "NOT congruent") if point else "not verified"
         picks.append({"name": name, "verdict": verdict, "congruent": bool(point and point["congruent"]),
-                      "probability": f"{p['probability']:.2f}",
+                      "probability": f"{p['probability']:.2f}" if p["probability"] is not None else "-",
                       "replicates": study.calibration["replicates"] if point else None, "targets": rows,
                       "parameters": [(n, engineering(v, units(n))) for n, v in p["natural"].items()],
                       "next_step": point.get("next_step") if point else "verify it: `dem-cal validate`"})
@@ -630,6 +681,7 @@ def report(study: Study) -> Path:
         _predicted_measured(figs, study, val)
         checked = frame[(frame.plan == VALIDATE_PLAN) & (frame.status == "ok")]
         _curves(figs, study, checked, "Series of the verification runs")
+        _snapshots(figs, study, checked)
         if len(checked):
             _maps(figs, study, checked.iloc[0])
         blocks = figs.take()

@@ -165,11 +165,16 @@ def _outcome(status: str, failure_class: str | None, reason: str | None, t0: flo
             "log_tail": _tail(log_path) if status != "ok" else None}
 
 
-def write_params(run_dir: str | os.PathLike, run: dict) -> Path:
-    """Write ``params.json`` (atomically) for a run spec with run_id, scene, params, seed, fidelity."""
+def write_params(run_dir: str | os.PathLike, run: dict, vtk_every_steps: int = 0) -> Path:
+    """Write ``params.json`` (atomically) for a run spec with run_id, scene, params, seed, fidelity.
+
+    ``vtk_every_steps`` > 0 asks the scene for VTK frames (``output``: what the run writes, not what it
+    computes, so not part of its id)."""
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     spec = {k: run[k] for k in ("run_id", "scene", "scene_hash", "params", "seed", "fidelity")}
+    if vtk_every_steps > 0:
+        spec["output"] = {"vtk_every_steps": int(vtk_every_steps)}
     path = run_dir / "params.json"
     tmp = run_dir / f".params.json.{os.getpid()}"
     tmp.write_text(json.dumps(spec, indent=1, sort_keys=True))

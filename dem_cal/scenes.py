@@ -90,6 +90,7 @@ class SceneDeclaration:
     fidelity: dict[str, dict]
     plots: dict[str, list[str]]  # series name -> [x column, y column(, group column)] the report draws
     maps: dict[str, list[str]] = field(default_factory=dict)  # series -> [x, y, value(, group)] drawn as heat maps
+    resolution: tuple[str, ...] = ()  # the parameters that set the particle size a calibrated rock belongs to
 
     def file_digests(self, params: dict) -> dict[str, str]:
         """SHA-256 of the files that "file" parameters name, so that editing one changes the run ids."""
@@ -154,6 +155,9 @@ def load_scene(name: str, folder: Path | None = None, source: str = "scene") -> 
         unknown = set(spec.get("defaults", {})) - set(params)
         if unknown:
             raise ValueError(f"{decl_path}: fidelity {level!r} sets unknown parameters {sorted(unknown)}")
+    resolution = tuple(raw.get("resolution", ()))
+    if set(resolution) - set(params):
+        raise ValueError(f"{decl_path}: resolution names unknown parameters {sorted(set(resolution) - set(params))}")
     return SceneDeclaration(name, raw.get("summary", ""), folder / f"{name}.py", params,
                             raw.get("responses", {}), raw.get("series", {}), fidelity, raw.get("plots", {}),
-                            raw.get("maps", {}))
+                            raw.get("maps", {}), resolution)

@@ -17,7 +17,7 @@ from typing import Any
 import jsonschema
 import yaml
 
-from dem_cal.cards import read_card
+from dem_cal.cards import RESOLUTION_RULES, read_card
 from dem_cal.errors import StudyError
 from dem_cal.scenes import SceneDeclaration, load_scene
 
@@ -45,7 +45,7 @@ STUDY_SCHEMA: dict[str, Any] = {
     "description": "A calibration or exploration study: a scene, factors with bounds (SI units), "
                    "conditions, responses, design plans and an executor.",
     "type": "object",
-    "required": ["name", "scene", "factors", "plans"],
+    "required": ["name", "scene"],
     "additionalProperties": False,
     "properties": {
         "name": {"type": "string", "pattern": NAME, "description": "study name (letters, digits, _ . -)"},
@@ -56,9 +56,18 @@ STUDY_SCHEMA: dict[str, Any] = {
                                                        "the study file (default: studies/<name>)"},
         "fixed": {"type": "object", "additionalProperties": _value,
                   "description": "scene parameters held at a value (SI units)"},
-        "material": {"type": "string", "description": "a material card (`dem-cal card`) of another study, relative "
-                     "to this file: its calibrated rock's values become fixed values (the study's own fixed values "
-                     "and factors take precedence)"},
+        "material": {
+            "description": "a material card (`dem-cal export STUDY --material PICK`) of another study, relative to "
+                           "this file: its calibrated rock's values become fixed values (the study's own fixed values "
+                           "and factors take precedence). A study without factors verifies the card's rock "
+                           "(`dem-cal validate`). A card made at another resolution is refused unless `resolution` "
+                           "says what to do",
+            "oneOf": [{"type": "string"},
+                      {"type": "object", "required": ["card"], "additionalProperties": False,
+                       "properties": {"card": {"type": "string", "description": "the card file"},
+                                      "resolution": {"enum": list(RESOLUTION_RULES), "description":
+                                                     "card: run at the card's particle size; unscaled: keep the "
+                                                     "study's particle size and take the card's values unscaled"}}}]},
         "factors": {
             "type": "array", "minItems": 1,
             "items": {
@@ -234,6 +243,10 @@ STUDY_SCHEMA: dict[str, Any] = {
                            "description": "YADE runs `validate` (and `all`) may add in sequential rounds while no "
                                           "pick verifies congruent: each round a batch of the executor's parallel "
                                           "jobs, where verification is most likely congruent (0: verify once)"},
+                "vtk_every_steps": {"type": "integer", "minimum": 0, "default": 0,
+                                    "description": "verification runs write VTK frames for ParaView every this many "
+                                                   "steps and at the end, into <run>/vtk/ (0: none); not part of "
+                                                   "the run id"},
             },
         },
         "targets": {
@@ -461,8 +474,16 @@ def load_study(path: str | os.PathLike, study_dir: str | os.PathLike | None = No
         if not having:
             param(name, f"fixed.{name}")
 
+    if "material" not in data:
+        for key in ("factors", "plans"):
+            if key not in data:
+                raise StudyError(source, key, f"is required: give the study's {key} (or a `material` card to "
+                                 "verify, without factors and plans).")
+    elif not data.get("factors") and data.get("plans"):
+        raise StudyError(source, "plans", "a study without factors verifies its material card and has no plans: "
+                         "remove them or add factors.")
     factors: list[Factor] = []
-    for i, f in enumerate(data["factors"]):
+    for i, f in enumerate(data.get("factors") or []):
         key = f"factors[{i}]"
         p = param(f["name"], key + ".name", scenes.values())  # a factor is shared by every test of the study
         if not p.numeric:
@@ -483,14 +504,8 @@ def load_study(path: str | os.PathLike, study_dir: str | os.PathLike | None = No
             raise StudyError(source, key + ".log", f"a log-scaled factor needs low > 0. Got low={f['low']!r}.")
         factors.append(Factor(f["name"], float(low), float(high), f["unit"], bool(f.get("log", False))))
     factor_names = {f.name for f in factors}
-    if "material" in data:  # a calibrated rock from another study: its values, below the study's own
-        for name, value in read_card(source, path.parent / data["material"]).items():
-            having = [s for s in scenes.values() if name in s.parameters]
-            if name in fixed or name in factor_names or not having:
-                continue
-            for s in having:
-                fixed[name] = s.parameters[name].check(value, source, f"material: {data['material']}: {name}",
-                                                       path.parent)
+    if "material" in data:
+        _take_material(source, path.parent, data["material"], scenes, fidelity, fixed, factor_names)
 
     conditions: list[Condition] = []
     for i, c in enumerate(data.get("conditions") or [{}]):
@@ -519,7 +534,7 @@ def load_study(path: str | os.PathLike, study_dir: str | os.PathLike | None = No
             raise StudyError(source, f"responses[{i}]", f"{r!r} is not a response of scene {names}. "
                              f"Known: {', '.join(sorted(measured))}.")
 
-    plans = _check_plans(source, data["plans"], [f.name for f in factors])
+    plans = _check_plans(source, data.get("plans") or [], [f.name for f in factors])
     executor = _check_executor(data.get("executor") or {})
     targets = [target for i, t in enumerate(data.get("targets") or [])
                for target in _load_targets(source, path.parent, i, t, responses, conditions, scene)]
@@ -550,6 +565,39 @@ def load_study(path: str | os.PathLike, study_dir: str | os.PathLike | None = No
     return Study(path, data["name"], scene, fidelity, fixed, factors, conditions, list(responses), plans,
                  int(data.get("replicates", 1)), int(data.get("seed", 0)), executor, targets,
                  Path(study_dir).resolve(), screening, surrogate, calibration, data)
+
+
+def _take_material(source: str, base: Path, spec: str | dict, scenes: dict, fidelity: str, fixed: dict,
+                   factor_names: set[str]) -> None:
+    """Put a card's rock into ``fixed`` below the study's own values; refuse another resolution unless the
+    study says what to do (``resolution: card`` takes the card's particle size too)."""
+    card_file, rule = (spec, None) if isinstance(spec, str) else (spec["card"], spec.get("resolution"))
+    key = "material" if isinstance(spec, str) else "material.card"
+    card = read_card(source, key, base / card_file)
+    taken = {k: v for k, v in card.values.items() if k not in card.resolution}  # the resolution: the study's
+    if rule == "card":
+        taken.update(card.resolution)
+    for name, value in taken.items():
+        having = [s for s in scenes.values() if name in s.parameters]
+        if name in fixed or name in factor_names or not having:
+            continue
+        for s in having:
+            fixed[name] = s.parameters[name].check(value, source, f"material: {card_file}: {name}", base)
+    if rule == "unscaled":
+        return
+    for s in scenes.values():
+        values = {**s.defaults(fidelity), **{k: v for k, v in fixed.items() if k in s.parameters}}
+        for name in s.resolution:
+            if name not in card.resolution:
+                continue
+            mine = "a factor" if name in factor_names else f"{values[name]:g} {s.parameters[name].unit}"
+            if name in factor_names or not math.isclose(values[name], card.resolution[name], rel_tol=1e-9):
+                raise StudyError(source, "material", f"the card {card.path.name} is a rock of "
+                                 f"{name} = {card.resolution[name]:g} {s.parameters[name].unit} (fidelity "
+                                 f"{card.fidelity!r}); scene {s.name!r} here runs it at {mine} (fidelity "
+                                 f"{fidelity!r}). A bonded rock's micro-parameters hold at the particle size they "
+                                 "were calibrated at: say `material: {card: ..., resolution: card}` to run at the "
+                                 "card's, or `resolution: unscaled` to take its values unscaled at yours.")
 
 
 # report section -> (keys naming scene parameters, keys naming responses)
@@ -583,7 +631,8 @@ def is_two_level(plan: dict) -> bool:
 
 def _check_calibration(source: str, cal: dict, responses: list[str], scene: SceneDeclaration) -> dict:
     out = {"weights": 21, "nsga2": {"pop_size": 40, "generations": 60, "seed": 0}, "second_objective": None,
-           "constraints": [], "verify": ["max_probability"], "replicates": 2, "budget": 24, **cal}
+           "constraints": [], "verify": ["max_probability"], "replicates": 2, "budget": 24, "vtk_every_steps": 0,
+           **cal}
     out["nsga2"] = {"pop_size": 40, "generations": 60, "seed": 0, **(cal.get("nsga2") or {})}
     usable = set(responses) | {"wall_time_s"}
     for i, c in enumerate(out["constraints"]):

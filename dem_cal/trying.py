@@ -37,8 +37,10 @@ def scene_params(decl: SceneDeclaration, sets: dict[str, float | str] | None, fi
 
 
 def try_scene(scene: str, sets: dict[str, float] | None = None, fidelity: str = "test", seed: int = 0,
-              workdir: str | Path | None = None, timeout_s: float = 3600.0, threads: int = 1) -> dict:
-    """Run ``scene`` once with ``sets`` over its fidelity defaults; return the outcome and its run directory."""
+              workdir: str | Path | None = None, timeout_s: float = 3600.0, threads: int = 1,
+              vtk_every_steps: int = 0) -> dict:
+    """Run ``scene`` once with ``sets`` over its fidelity defaults; return the outcome and its run directory
+    (with VTK frames in ``vtk/`` when ``vtk_every_steps`` > 0)."""
     decl = load_scene(scene, source="dem-cal try")
     params = scene_params(decl, sets, fidelity)
     check_yade()
@@ -47,7 +49,7 @@ def try_scene(scene: str, sets: dict[str, float] | None = None, fidelity: str = 
     rid = scene_run_id(decl, scene_hash, params, seed, fidelity)
     run_dir = base / rid
     write_params(run_dir, {"run_id": rid, "scene": scene, "scene_hash": scene_hash, "params": params,
-                           "seed": seed, "fidelity": fidelity})
+                           "seed": seed, "fidelity": fidelity}, vtk_every_steps)
     outcome = execute_run(run_dir, decl.script, threads=threads, timeout_s=timeout_s, cache_dir=base / "cache")
     outcome["run_dir"] = str(run_dir)
     return outcome

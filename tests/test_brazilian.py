@@ -1,6 +1,7 @@
 """The Brazilian scene in real YADE: the responses calibration relies on are finite, positive and move the right way."""
 import json
 import math
+from pathlib import Path
 
 import pandas as pd
 import pytest
@@ -89,3 +90,42 @@ def test_one_thread_runs_are_deterministic_and_a_series_is_its_specimens(factori
     assert r["tensile_strength_Pa"] == pytest.approx(sigma.mean(), rel=1e-12)
     assert r["tensile_strength_cv"] == pytest.approx(sigma.std(ddof=1) / sigma.mean(), rel=1e-9)
     assert outs[0]["diagnostics"]["specimens"] == 2
+
+
+def _legacy_vtk(path):
+    """A legacy ASCII VTK file read plainly: point count, line count, the names of its point fields."""
+    lines = path.read_text().splitlines()
+    points = next(int(line.split()[1]) for line in lines if line.startswith("POINTS"))
+    cells = [int(line.split()[1]) for line in lines if line.startswith("LINES")]
+    fields = [line.split()[1] for line in lines if line.split()[:1] in (["SCALARS"], ["VECTORS"])]
+    return points, (cells or [0])[0], fields
+
+
+def test_vtk_frames_hold_every_particle_and_the_intact_bonds(tmp_path):
+    """A `test`-level disc with VTK frames every 1000 steps: each frame's spheres are the disc's particles
+    with radius, velocity, fragment, broken-bond count and clump; its bonds are lines, fewer at the end than
+    made; frames.pvd names only files that exist; the last frame matches the run's particles series."""
+    from dem_cal.trying import try_scene
+
+    out = try_scene("brazilian", workdir=tmp_path, vtk_every_steps=1000)
+    assert out["status"] == "ok"
+    folder = Path(out["run_dir"]) / "vtk"
+    index = (folder / "frames.pvd").read_text()
+    files = [part.split('"')[0] for part in index.split('file="')[1:]]
+    assert files and all((folder / f).exists() for f in files)
+    spheres = sorted(folder.glob("run-spheres-*.vtk"))
+    bonds = sorted(folder.glob("run-intrs-*.vtk"))
+    assert len(spheres) >= 3 and len(bonds) == len(spheres)
+    count = out["responses"]["particle_count"]
+    for path in spheres:
+        points, _, fields = _legacy_vtk(path)
+        assert points == count
+        assert fields == ["radius", "velocity", "fragment", "broken_bonds", "clump"]
+    made = out["responses"]["bond_count"]
+    intact = [_legacy_vtk(path)[1] for path in bonds]
+    assert made >= intact[0] and intact == sorted(intact, reverse=True) and intact[-1] < made
+    assert intact[-1] == round(made * (1 - out["responses"]["broken_bond_fraction"]))
+    series = pd.read_csv(folder.parent / "series.csv")
+    particles = series[series.series == "particles"]
+    assert len(particles) == count
+    assert particles.broken_bonds.sum() == 2 * (made - intact[-1])  # each broken bond counts at both spheres

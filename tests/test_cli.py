@@ -1,5 +1,6 @@
 """The CLI end to end on the fault-injection scene (fast; the physics is tested elsewhere)."""
 import json
+import re
 import subprocess
 
 import pandas as pd
@@ -10,7 +11,7 @@ from conftest import DEM_CAL, requires_yade, write_study
 pytestmark = requires_yade
 
 COMMANDS = ["plan", "run", "status", "export", "all", "scenes", "try", "schema", "check", "screen", "fit",
-            "calibrate", "validate", "card", "report"]
+            "calibrate", "validate", "report"]
 
 
 def cli(*args, env=None, cwd=None):
@@ -48,7 +49,8 @@ def test_all_then_status_and_export(env, tmp_path):
     assert "3 ok, 3 failed" in out.stdout and "no_breakage" in out.stderr
     # not a terminal (a pipe, nohup, CI): a line per finished run, the last one 6/6
     progress = [line for line in out.stderr.splitlines() if "runs finished" in line]
-    assert len(progress) == 6 and progress[-1].strip().startswith("6/6 runs finished")
+    assert len(progress) == 6 and progress[-1].strip().startswith("6/6 runs finished, 3 failed")
+    assert all(re.search(r"about \d+ s left$", line) for line in progress)
     assert (tmp_path / "studies" / "cli" / "report" / "report.html").exists()
     frame = pd.read_csv(tmp_path / "studies" / "cli" / "results.csv")
     ok = frame[frame.condition == "ok"]

@@ -23,10 +23,11 @@ def test_numerical_packages_do_not_import_dem_cal():
             assert "dem_cal" not in imports(path), path
 
 
-def test_scenes_import_only_yade_numpy_scipy_stdlib_and_their_helpers():
+def test_scenes_import_only_yade_numpy_scipy_yaml_stdlib_and_their_helpers():
     helpers = {p.stem for p in (ROOT / "yade_scenes").glob("*.py")}  # scene_kit, clump_templates, ...
-    # scipy is Debian's python3-scipy, in YADE's interpreter (setup.sh installs it if missing)
-    allowed = {"yade", "numpy", "scipy", "__main__"} | helpers | set(sys.stdlib_module_names)
+    # scipy and yaml are Debian's python3-scipy and python3-yaml, in YADE's interpreter (setup.sh installs
+    # them if missing); yaml only for reading material cards (card_rock)
+    allowed = {"yade", "numpy", "scipy", "yaml", "__main__"} | helpers | set(sys.stdlib_module_names)
     for path in (ROOT / "yade_scenes").glob("*.py"):
         extra = imports(path) - allowed
         assert not extra, (path.name, extra)

@@ -1,7 +1,6 @@
 """fit -> calibrate -> validate -> report on the fault-injection scene (y = x^2, no physics claimed):
 the quality gate, the picked point, the verification runs and the report."""
 import dataclasses
-import json
 
 import numpy as np
 import pytest
@@ -148,27 +147,65 @@ def test_identifiability_names_the_factor_the_target_does_not_depend_on(tmp_path
 
 
 def test_a_material_card_carries_the_verified_rock_into_another_study(tmp_path, fault_scenes):
-    """The card of a verified pick holds its calibrated values and verdict; a study naming it runs with them
-    as fixed values (its own factors win); a file that is not a card is refused by key."""
-    from dem_cal.cards import write_card
+    """`dem-cal export --material` writes the YAML card of a verified pick (values with units, resolution,
+    verdict, run ids, hashes); a study naming it runs with those values (its own factors win); a study
+    with the card and no factors verifies the rock with the very runs of the original verification; a
+    card made at another resolution is refused unless the study says what to do."""
+    import hashlib
+    import subprocess
+    import sys
+
+    import yaml
+
     from dem_cal.errors import StudyError
     from dem_cal.planning import expand
 
-    st = study(tmp_path, "quadratic")
+    data = {**yaml.safe_load(study(tmp_path, "quadratic").path.read_text()), "fixed": {"offset_m2": 0.05}}
+    data["targets"][0]["value"] = 2.3  # y = x^2 + 0.05
+    st = load_study(write_study(tmp_path, data))
     run(st)
     fit(st)
     calibrate(st)
-    validate(st)
-    card = json.loads(write_card(st).read_text())
+    original = validate(st)["points"]["min_f1"]
+    cli = subprocess.run([sys.executable, "-m", "dem_cal.cli", "export", str(st.path), "--material", "min_f1"],
+                         capture_output=True, text=True)
+    assert cli.returncode == 0, cli.stderr
+    path = st.study_dir / "material_card.yaml"
+    assert cli.stdout.strip() == f"wrote {path}"
+    card = yaml.safe_load(path.read_text())
     x = card["parameters"]["x"]["value"]
     assert card["pick"] == "min_f1" and card["verification"]["congruent"] is True
-    assert x * x == pytest.approx(2.25, rel=0.02) and card["scenes"]["faulty"]["x"]["unit"] == "m"
+    assert x * x + 0.05 == pytest.approx(2.3, rel=0.02) and card["scenes"]["faulty"]["x"]["unit"] == "m"
+    assert card["resolution"] == {"fidelity": "default", "scenes": {"faulty": {"offset_m2": {"value": 0.05,
+                                                                                            "unit": "m^2"}}}}
+    assert card["verification"]["runs"] == original["runs"]
+    assert card["study_sha256"] == hashlib.sha256(st.path.read_bytes()).hexdigest()
+    assert card["code"]["scenes"] == st.code_hashes()
+
     (tmp_path / "b").mkdir()
-    user = {"name": "user", "scene": "faulty", "material": "../studies/stages/material_card.json",
-            "factors": [{"name": "sleep_s", "low": 0.0, "high": 0.01, "unit": "s"}],
-            "plans": [{"name": "ff", "design": "full_factorial", "levels": 2}]}
-    runs = [r for pp in expand(load_study(write_study(tmp_path / "b", user))) for r in pp.runs]
+    rel = "../studies/stages/material_card.yaml"
+    keep = {k: data[k] for k in ("scene", "targets", "calibration", "executor")}
+    with pytest.raises(StudyError, match=r"is a rock of offset_m2 = 0.05 m\^2 .* runs it at 0 m\^2 .*"
+                                         r"resolution: card"):
+        load_study(write_study(tmp_path / "b", {"name": "again", **keep, "material": rel}))
+    again = load_study(write_study(tmp_path / "b", {"name": "again", **keep,
+                                                    "material": {"card": rel, "resolution": "card"}}))
+    assert again.fixed == {"x": x, "offset_m2": 0.05} and not again.factors
+    repeat = validate(again)["points"]["material"]
+    assert repeat["runs"] == original["runs"] and repeat["congruent"] is True
+    assert repeat["checks"]["y@c0"]["y_sim_runs"] == original["checks"]["y@c0"]["y_sim_runs"]
+    assert '<h2>material: <span class="verdict-yes">congruent</span></h2>' in report(again).read_text()
+    unscaled = load_study(write_study(tmp_path / "b", {
+        "name": "user", "scene": "faulty", "fixed": {"offset_m2": 0.1}, "material": {"card": rel,
+                                                                                      "resolution": "unscaled"},
+        "factors": [{"name": "sleep_s", "low": 0.0, "high": 0.01, "unit": "s"}],
+        "plans": [{"name": "ff", "design": "full_factorial", "levels": 2}]}))
+    runs = [r for pp in expand(unscaled) for r in pp.runs]
     assert {r["params"]["x"] for r in runs} == {x} and {r["params"]["sleep_s"] for r in runs} == {0.0, 0.01}
-    (tmp_path / "b" / "notacard.json").write_text('{"parameters": {}}')
-    with pytest.raises(StudyError, match="material: notacard.json is not a dem-cal material card"):
-        load_study(write_study(tmp_path / "b", {**user, "material": "notacard.json"}))
+    assert {r["params"]["offset_m2"] for r in runs} == {0.1}
+    (tmp_path / "b" / "notacard.yaml").write_text("parameters: {}\n")
+    with pytest.raises(StudyError, match="material: notacard.yaml is not a dem-cal material card"):
+        load_study(write_study(tmp_path / "b", {"name": "again", **keep, "material": "notacard.yaml"}))
+    with pytest.raises(StudyError, match="plans: a study without factors verifies its material card"):
+        load_study(write_study(tmp_path / "b", {"name": "again", **keep, "material": rel,
+                                                "plans": [{"name": "ff", "design": "full_factorial"}]}))

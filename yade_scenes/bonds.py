@@ -151,6 +151,7 @@ class Bonder:
         # intact bonds: [id1, id2, interaction, tensile and shear strength (moment: Pa; JCFpm: its N), R_b (m),
         # load over strength when last seen, intact]; ``watch``: those loaded to WATCH or more
         self.bonds, self.watch = [], []
+        self.made = {}  # body id -> bonds it was given (its broken ones: made - intact)
         self._calls = 0
         self._phys = JCFpmPhys if model == "jcfpm" else CohFrictPhys
         self.events = []  # breaks: (time_s, x, y, z, mode) at the midpoint of the pair when found broken
@@ -231,6 +232,9 @@ class Bonder:
                     continue
                 found[(min(a, b), max(a, b))] = inter
         pairs = sorted(found)
+        for a, b in pairs:
+            self.made[a] = self.made.get(a, 0) + 1
+            self.made[b] = self.made.get(b, 0) + 1
         factors = strength_factors(len(pairs), distribution, cv, rng or np.random.default_rng(0))
         sigma_t, tau_s = self.strengths
         for (a, b), f in zip(pairs, factors):
@@ -324,6 +328,27 @@ class Bonder:
     @property
     def shear_breaks(self):
         return int(self.law.nbShearCracks) if self.model == "jcfpm" else self._shear
+
+    def particle_state(self):
+        """(fragment, broken) per bonded body id, as of the last check (no check is run, so a frame written
+        now changes nothing): its component of the intact-bond graph and how many of its bonds broke."""
+        from scipy.sparse import coo_matrix
+        from scipy.sparse.csgraph import connected_components
+
+        ids = sorted(self.made)
+        index = {i: k for k, i in enumerate(ids)}
+        intact = [(index[a], index[b]) for a, b, *_, alive in self.bonds if alive and a in index and b in index]
+        rows = [a for a, _ in intact]
+        cols = [b for _, b in intact]
+        graph = coo_matrix((np.ones(len(intact)), (rows, cols)), shape=(len(ids), len(ids)))
+        _, labels = connected_components(graph, directed=False)
+        count = {}
+        for a, b, *_, alive in self.bonds:
+            if alive:
+                count[a] = count.get(a, 0) + 1
+                count[b] = count.get(b, 0) + 1
+        return ({i: int(labels[k]) for i, k in index.items()},
+                {i: self.made[i] - count.get(i, 0) for i in ids})
 
     def intact(self, ids=None):
         """(id1, id2) of the intact bonds (among ``ids`` when given), as of now."""

@@ -167,7 +167,7 @@ def _clean(mapping):
 
 
 def advance(steps):
-    """Run ``steps`` time steps now.
+    """Run ``steps`` time steps now (and write a VTK frame when one is due).
 
     ``O.run(n, True)`` costs about 40 ms per call in its wait loop (measured
     here), so a scene that samples every few dozen steps calls ``O.step()``.
@@ -175,6 +175,89 @@ def advance(steps):
     step = O.step
     for _ in range(steps):
         step()
+    if _vtk is not None and O.iter >= _vtk.next_iter:
+        _vtk.write()
+
+
+def particle_state():
+    """Per body id: (fragment, broken bonds) from the scene's bonds (``bonds.Bonder``), ({}, {}) without."""
+    bonder = getattr(__main__, "dem_cal_bonder", None)
+    return bonder.particle_state() if bonder is not None else ({}, {})
+
+
+PARTICLE_COLUMNS = ["x_m", "y_m", "z_m", "radius_m", "fragment", "broken_bonds", "clump"]
+
+
+def record_particles(ctx):
+    """The final state of every sphere as the ``particles`` series: what the report draws of a run."""
+    from yade.wrapper import Sphere
+
+    fragment, broken = particle_state()
+    rows = []
+    for b in O.bodies:
+        if b is None or not isinstance(b.shape, Sphere):
+            continue
+        p = b.state.pos
+        rows.append((p[0], p[1], p[2], b.shape.radius, fragment.get(b.id, -1), broken.get(b.id, 0), b.clumpId))
+    if rows:
+        ctx.add_series("particles", PARTICLE_COLUMNS, rows)
+
+
+class VtkFrames:
+    """Frames of a run for ParaView, written through YADE's own ``yade.export.VTKExporter`` into ``vtk/``.
+
+    Each frame: the spheres (radius, velocity, fragment: component of the intact-bond graph, -1 unbonded,
+    broken_bonds, clump id), the facets of machines and walls, and the intact bonds as lines; ``frames.pvd``
+    indexes them by frame (a frame's simulated time is in its files' comment line).  Frames come every
+    ``every_steps`` steps (at the next ``advance`` after) and at the end of the run.
+    """
+
+    def __init__(self, run_dir, every_steps):
+        from yade.export import VTKExporter
+
+        self.folder = os.path.join(run_dir, "vtk")
+        os.makedirs(self.folder, exist_ok=True)
+        self.exporter = VTKExporter(os.path.join(self.folder, "run"))
+        self.every = int(every_steps)
+        self.next_iter = self.every
+        self.frames = []  # (frame, {part: file name})
+
+    def write(self):
+        import yade.export
+        from yade.wrapper import Facet, Sphere
+
+        fragment, broken = particle_state()
+        yade.export.dem_cal_fields = {"fragment": fragment, "broken": broken}  # the exporter evaluates in its module
+        n = len(self.frames)
+        comment = "dem-cal frame %d, simulated time %.9g s, step %d" % (n, O.time, O.iter)
+        parts = {}
+        spheres = [b.id for b in O.bodies if b is not None and isinstance(b.shape, Sphere)]
+        if spheres:
+            self.exporter.exportSpheres(ids=spheres, numLabel=n, comment=comment, what={
+                "velocity": "b.state.vel", "fragment": "dem_cal_fields['fragment'].get(b.id, -1)",
+                "broken_bonds": "dem_cal_fields['broken'].get(b.id, 0)", "clump": "b.clumpId"})
+            parts["spheres"] = "run-spheres-%08d.vtk" % n
+        facets = [b.id for b in O.bodies if b is not None and isinstance(b.shape, Facet)]
+        if facets:
+            self.exporter.exportFacets(ids=facets, numLabel=n, comment=comment)
+            parts["facets"] = "run-facets-%08d.vtk" % n
+        bonder = getattr(__main__, "dem_cal_bonder", None)
+        pairs = [(a, b) for a, b, *_, alive in bonder.bonds if alive and O.interactions.has(a, b)] if bonder else []
+        if pairs:
+            self.exporter.exportInteractions(ids=pairs, numLabel=n, comment=comment)
+            parts["bonds"] = "run-intrs-%08d.vtk" % n
+        self.frames.append((n, parts))
+        self.next_iter = O.iter + self.every
+        lines = ['<?xml version="1.0"?>', '<VTKFile type="Collection" version="0.1">', "<Collection>"]
+        for frame, files in self.frames:
+            lines += ['<DataSet timestep="%d" part="%d" name="%s" file="%s"/>' % (frame, k, part, name)
+                      for k, (part, name) in enumerate(sorted(files.items()))]
+        lines += ["</Collection>", "</VTKFile>"]
+        with open(os.path.join(self.folder, "frames.pvd"), "w") as f:
+            f.write("\n".join(lines) + "\n")
+
+
+_vtk = None  # the run's VtkFrames when params.json asks for them
 
 
 def check_health(domain_min, domain_max, max_speed_m_s):
@@ -243,12 +326,18 @@ def main(simulate):
     with open(os.path.join(run_dir, INVOCATIONS_FILE), "a") as f:
         f.write("%d %.3f\n" % (os.getpid(), time.time()))
     ctx = Context(run_dir, spec["params"], int(spec.get("seed", 0)), spec.get("fidelity", "default"), threads)
+    global _vtk
+    every = int((spec.get("output") or {}).get("vtk_every_steps") or 0)
+    _vtk = VtkFrames(run_dir, every) if every > 0 else None
     t0 = time.perf_counter()
     status, failure_class, reason, responses, diagnostics, code = "ok", None, None, {}, {}, 0
     try:
         out = simulate(ctx)
         responses = out.get("responses", {})
         diagnostics = out.get("diagnostics", {})
+        record_particles(ctx)
+        if _vtk is not None:
+            _vtk.write()
     except SceneFailure as e:
         status, failure_class, reason, responses = "failed", e.failure_class, e.reason, e.responses
     except Exception:  # noqa: BLE001 - any scene bug becomes a recorded failure

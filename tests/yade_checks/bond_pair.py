@@ -13,14 +13,12 @@ import math
 import os
 import sys
 
-import numpy as np
-
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "yade_scenes"))
 import bonds  # noqa: E402
 from scene_kit import O  # noqa: E402
 from yade import utils  # noqa: E402
 from yade.wrapper import (  # noqa: E402
-    ForceResetter, FrictMat, InsertionSortCollider, InteractionLoop, NewtonIntegrator, PyRunner,
+    ForceResetter, FrictMat, InsertionSortCollider, InteractionLoop, NewtonIntegrator,
 )
 
 R, E, RATIO, DENSITY = 1e-3, 1e9, 0.3, 2600.0
