@@ -5,11 +5,15 @@ The stages are plain functions taking a study first, callable without the CLI::
     import dem_cal
     study = dem_cal.load_study("examples/brazilian_granite.yaml")
     dem_cal.plan(study); dem_cal.run(study); dem_cal.export(study, "results.csv")
+    dem_cal.screen(study); dem_cal.run(study); dem_cal.fit(study); dem_cal.calibrate(study)
+    dem_cal.sequential_validate(study, budget=24); dem_cal.write_card(study); dem_cal.report(study)
 """
 import importlib
 
 _API = {"run": "batch", "plan": "planning", "export": "results", "results_frame": "results", "status": "results",
-        "STUDY_SCHEMA": "study", "load_study": "study", "try_scene": "trying"}
+        "STUDY_SCHEMA": "study", "load_study": "study", "try_scene": "trying", "screen": "analysis", "fit": "analysis",
+        "calibrate": "calibration", "validate": "calibration", "sequential_validate": "calibration",
+        "report": "report", "write_card": "cards"}
 
 __all__ = sorted(_API)
 

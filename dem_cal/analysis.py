@@ -23,20 +23,15 @@ from sklearn.model_selection import KFold, LeaveOneOut, cross_val_predict
 from scipy import stats
 
 from doe.screening import interaction_effects, lenth, main_effects
-from dem_cal.errors import DemCalError
+from dem_cal.errors import StageOrderError
 from dem_cal.results import results_frame
 from dem_cal.store import Store
-from dem_cal.study import Study, is_two_level
+from dem_cal.study import Study, is_screening
 from surrogates import PolynomialSurface, sobol_indices, standard_terms
 
 WALL_TIME = "wall_time_s"
 MIN_ANOVA_DOF = 3  # below this, t-tests have too little power: Lenth's method instead
 
-
-class StageOrderError(DemCalError):
-    """A stage needs the result of an earlier one."""
-
-    exit_code = 2
 
 
 VALIDATE_PLAN = "@validate"
@@ -66,10 +61,11 @@ def _screen_plan(study: Study) -> dict:
     if name:
         return study.plan(name)
     for plan in study.plans:
-        if is_two_level(plan):
+        if is_screening(plan):
             return plan
     raise StageOrderError(f"{study.path}: screening needs a two-level plan (plackett_burman, fractional_factorial, "
-                          f"full_factorial or foldover); the study has {[p['design'] for p in study.plans]}.")
+                          f"full_factorial or foldover) or a definitive_screening one; the study has "
+                          f"{[p['design'] for p in study.plans]}.")
 
 
 def screen(study: Study) -> dict:

@@ -19,8 +19,8 @@ from scipy.stats import qmc
 from sklearn.exceptions import ConvergenceWarning
 
 from dem_cal import batch
-from dem_cal.analysis import VALIDATE_PLAN, WALL_TIME, StageOrderError, build_surrogate, finished_runs, fit
-from dem_cal.errors import DemCalError
+from dem_cal.analysis import VALIDATE_PLAN, WALL_TIME, build_surrogate, finished_runs, fit
+from dem_cal.errors import QualityGateError, StageOrderError
 from dem_cal.planning import natural_values, run_spec
 from dem_cal.store import Store
 from dem_cal.study import Study
@@ -39,12 +39,6 @@ PROBABILITY_SAMPLE = 2048  # Sobol points of the factor box searched for the mos
 def sobol_box(k: int, n: int, seed: int) -> np.ndarray:
     """``n`` scrambled Sobol points of the coded box [-1, 1]^k: where the calibration searches and samples."""
     return 2.0 * qmc.Sobol(k, rng=np.random.default_rng(seed)).random(n) - 1.0
-
-
-class QualityGateError(DemCalError):
-    """A surrogate the calibration needs predicts too poorly (Q^2 below the study's threshold)."""
-
-    exit_code = 5
 
 
 def _target_pairs(study: Study, holdout: bool = False) -> list[tuple]:

@@ -25,7 +25,7 @@ from pathlib import Path
 
 import yaml
 
-from dem_cal.errors import StudyError
+from dem_cal.errors import StageOrderError, StudyError
 from dem_cal.store import Store
 
 CARD_FORMAT = "dem-cal material card"
@@ -45,8 +45,6 @@ class Card:
 
 def card_for(study, pick: str | None = None) -> dict:
     """The material card of a verified pick (default: the first the study verifies), as a mapping."""
-    from dem_cal.analysis import StageOrderError
-
     with Store(study.study_dir / "store.sqlite") as store:
         cal, val = store.analysis("calibrate"), store.analysis("validate")
     if val is None or (cal is None and study.factors):

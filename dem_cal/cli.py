@@ -2,7 +2,7 @@
 
 Exit codes: 0 success; 1 some runs failed (the batch still completed) or an
 unexpected error; 2 invalid study file or input; 3 YADE missing; 4 the study
-is busy with another ``dem-cal run``.
+is busy with another ``dem-cal run``; 5 a surrogate failed the Q² gate (every code in ``dem_cal.errors``).
 """
 from __future__ import annotations
 
@@ -300,7 +300,7 @@ def all_cmd(ctx: click.Context, study_file: Path, study_dir: Path | None, execut
         return
     stage(plan_cmd)
     stage(run_cmd, plans=(), retry_failed=False, wait=False)
-    if any(study_mod.is_two_level(p) for p in st.plans):
+    if any(study_mod.is_screening(p) for p in st.plans):
         needed = any(p.get("factors_from") for p in st.plans)
         stage(screen_cmd, optional=not needed)  # a two-level sweep too small to screen still gets its report
         if needed:

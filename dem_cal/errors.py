@@ -33,6 +33,12 @@ class StudyError(DemCalError):
         super().__init__(where + reason)
 
 
+class StageOrderError(DemCalError):
+    """A stage needs the result of an earlier one (`dem-cal fit` before `calibrate`)."""
+
+    exit_code = 2
+
+
 class YadeNotFound(DemCalError):
     """YADE's Python modules cannot be imported by the configured interpreter."""
 
@@ -43,3 +49,9 @@ class StudyBusy(DemCalError):
     """Another dem-cal process holds the study's run lock."""
 
     exit_code = 4
+
+
+class QualityGateError(DemCalError):
+    """A surrogate the calibration needs predicts too poorly (Q^2 below the study's threshold)."""
+
+    exit_code = 5

@@ -47,6 +47,8 @@ def build_design(spec: dict, earlier: dict[str, doe.Design]) -> doe.Design:
     if kind == "central_composite":
         return doe.central_composite(names, face=spec.get("face", "circumscribed"),
                                      alpha=spec.get("alpha", "rotatable"), center=spec.get("center", 4))
+    if kind == "definitive_screening":
+        return doe.definitive_screening(names)
     if kind == "box_behnken":
         return doe.box_behnken(names, center=spec.get("center"))
     if kind == "latin_hypercube":

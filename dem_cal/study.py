@@ -33,6 +33,7 @@ DESIGN_OPTIONS: dict[str, set[str]] = {
     "full_factorial": {"levels"},
     "central_composite": {"face", "alpha", "center"},
     "box_behnken": {"center"},
+    "definitive_screening": set(),
     "latin_hypercube": {"n", "seed", "optimization"},
     "augment_ccd": {"base", "alpha", "center"},
     "foldover": {"base"},
@@ -541,9 +542,10 @@ def load_study(path: str | os.PathLike, study_dir: str | os.PathLike | None = No
     if targets and not any(t.calibrate for t in targets):
         raise StudyError(source, "targets", "every target has 'calibrate: false': at least one must be calibrated on.")
     screening = {"plan": None, "level": 0.95, "min_active": 2, **(data.get("screening") or {})}
-    two_level = [p["name"] for p in plans if is_two_level(p)]
-    if screening["plan"] is not None and screening["plan"] not in two_level:
-        raise StudyError(source, "screening.plan", f"must name a two-level plan. Two-level plans: {two_level}.")
+    screens = [p["name"] for p in plans if is_screening(p)]
+    if screening["plan"] is not None and screening["plan"] not in screens:
+        raise StudyError(source, "screening.plan", f"must name a screening plan (two-level or definitive "
+                         f"screening). Screening plans: {screens}.")
     surrogate = {"kind": "polynomial", "terms": "screening", "selection": "backward", "q2_threshold": 0.5,
                  "folds": 5, **(data.get("surrogate") or {})}
     calibration = _check_calibration(source, data.get("calibration") or {}, responses, scene)
@@ -627,6 +629,11 @@ def is_two_level(plan: dict) -> bool:
     """Whether a plan is a two-level screening design (a full factorial only with 2 levels)."""
     levels = plan.get("levels", 2)
     return plan["design"] in TWO_LEVEL_DESIGNS and all(n == 2 for n in (levels if isinstance(levels, list) else [levels]))
+
+
+def is_screening(plan: dict) -> bool:
+    """Whether ``dem-cal screen`` can judge main effects from a plan: two-level or definitive screening."""
+    return is_two_level(plan) or plan["design"] == "definitive_screening"
 
 
 def _check_calibration(source: str, cal: dict, responses: list[str], scene: SceneDeclaration) -> dict:

@@ -217,6 +217,21 @@ def augment_to_ccd(base: Design, alpha: str | float = "rotatable", center: int =
                   list(base.point_kind) + kinds, info)
 
 
+def definitive_screening(factors: Sequence[str]) -> Design:
+    """Definitive screening design (Jones & Nachtsheim 2011) at three levels, from pydoe's conference matrices.
+
+    Costs 2k + 1 runs for even k and 2k + 3 for odd k (a fake factor's pair; k=5 -> 13): a fold-over
+    pair per factor with that factor at 0, and a centre run.  Main effects are orthogonal to each other and to
+    every two-factor interaction and quadratic effect, and the three levels let a screen see curvature.
+    """
+    names = _check_factors(factors, 3, "Definitive screening")
+    coded = _pydoe().definitive_screening_design(len(names)).astype(float)
+    kinds = ["center" if not row.any() else "screening" for row in coded]
+    return Design("definitive_screening", names, coded, kinds,
+                  {"aliasing": "main effects orthogonal to each other, to two-factor interactions and to "
+                               "quadratic effects", "center_points": kinds.count("center")})
+
+
 def box_behnken(factors: Sequence[str], center: int | None = None) -> Design:
     """Box & Behnken (1960): three levels, no corner points.
 

@@ -1,9 +1,10 @@
 # Brazilian tensile test of a bonded-particle granite disc, calibrated against
 # Lac du Bonnet granite (tensile strength) and Malsburg granite (Young's modulus):
-# screening of 5 factors, a CCD on the active ones, calibration, verification runs, report.
+# a definitive screening of 4 factors, a CCD on the active ones (the screening runs reused), calibration,
+# verification on 4 seeds, sequential rounds while not congruent, report.
 #   dem-cal all examples/brazilian_granite.yaml
 name: brazilian_granite
-description: Screen five BPM micro-parameters, then a face-centred CCD on the active ones, calibrate, verify.
+description: Screen four BPM micro-parameters (definitive screening), then a face-centred CCD on the active ones, calibrate, verify on four seeds.
 scene: brazilian
 fidelity: default
 
@@ -11,6 +12,8 @@ fixed:
   specimens: 1                 # one thin disc a run (~35 s; seed CV of sigma_t 14 %); the default level's series of
                                # two 37.5 mm discs scatters 4.6 % at ~5x the cost (docs/benchmarks/seed_scatter.md)
   density_kg_m3: 2623          # Malsburg granite, Rae et al. (2020)
+  friction_angle_rad: 0.5236   # contact friction after a bond breaks: no effect on the peak (a 5-factor screen found it
+                               # inactive), so not a factor
   assumed_poisson_ratio: 0.22  # Malsburg granite, Rae et al. (2020)
 
 factors:
@@ -18,7 +21,6 @@ factors:
   - {name: bond_shear_strength_Pa,   low: 2.0e+7, high: 8.0e+7, unit: Pa, log: true}
   - {name: young_modulus_Pa,         low: 3.0e+10, high: 9.0e+10, unit: Pa, log: true}
   - {name: stiffness_ratio,          low: 0.15,   high: 0.45,   unit: "-"}
-  - {name: friction_angle_rad,       low: 0.40,   high: 0.70,   unit: rad}
 
 conditions:
   - {name: D50_t20, diameter_m: 0.05, thickness_m: 0.02, loading_rate_m_s: 0.05}
@@ -26,8 +28,7 @@ conditions:
 responses: [tensile_strength_Pa, apparent_young_modulus_Pa, stiffness_N_m, peak_force_N, broken_bond_fraction]
 
 plans:
-  - {name: screen, design: plackett_burman}        # 8 runs, resolution III
-  - {name: screen_fold, design: foldover, base: screen}  # +8 runs: resolution IV, 10 error dof
+  - {name: screen, design: definitive_screening}   # 9 runs at three levels, 4 error dof
   - {name: rsm, design: central_composite, factors_from: screen, face: faced, center: 2}
 
 replicates: 1
@@ -35,15 +36,16 @@ seed: 7
 
 executor: {kind: local, jobs: 2, threads_per_job: 1, timeout_s: 900, retries: 1}
 
-screening: {plan: screen_fold, level: 0.95, min_active: 2}
+screening: {plan: screen, level: 0.95, min_active: 2}
 
 surrogate: {kind: polynomial, terms: screening, selection: backward, q2_threshold: 0.5}
 
 calibration:
   # the thesis's second objective: f2 = w2 * normalised wall time + (1 - w2) * broken-bond fraction
   second_objective: {w2: [0.25, 0.5, 0.75]}
-  verify: [min_f1]
-  replicates: 2
+  verify: [max_probability]    # the point most likely to verify congruent, given the seed scatter
+  replicates: 4                # one disc scatters ~14 % in sigma_t: the mean of four, ~7 %, against a 10 % Delta
+  budget: 12                   # sequential rounds while not congruent: two rounds of 2 points + 4 verification runs
 
 targets:
   - response: tensile_strength_Pa

@@ -110,3 +110,19 @@ def test_coding_round_trip_and_log_centre():
     np.testing.assert_allclose(doe.to_coded(space, nat), [[0, 0], [-1, 1]], atol=1e-12)
     with pytest.raises(ValueError, match="high bound must exceed"):
         doe.FactorSpace.from_lists(["s"], [2.0], [1.0])
+
+
+@pytest.mark.parametrize("k, runs", [(4, 9), (5, 13), (6, 13)])
+def test_definitive_screening_is_three_level_and_frees_main_effects_from_second_order_terms(k, runs):
+    """2k+1 runs (2k+3 for odd k), one centre run, each factor at 0 in one fold-over pair, and main effects
+    orthogonal to every two-factor interaction and quadratic effect."""
+    d = doe.definitive_screening([f"f{i}" for i in range(k)])
+    X = d.coded
+    assert X.shape == (runs, k) and set(np.unique(X)) == {-1.0, 0.0, 1.0}
+    assert d.point_kind.count("center") == 1 and d.info["center_points"] == 1
+    assert all((X[:, j] == 0).sum() == 3 for j in range(k))
+    assert np.allclose(X.T @ X, np.diag(np.diag(X.T @ X)))
+    second = [X[:, a] * X[:, b] for a in range(k) for b in range(a, k)]
+    assert np.allclose(X.T @ np.column_stack(second), 0.0)
+    with pytest.raises(ValueError, match="Definitive screening design needs at least 3 factors"):
+        doe.definitive_screening(["a", "b"])

@@ -1,5 +1,6 @@
 """Layers point one way: doe/ knows nothing of dem_cal; scenes import only YADE, numpy, stdlib and their helpers."""
 import ast
+import subprocess
 import sys
 from pathlib import Path
 
@@ -31,3 +32,15 @@ def test_scenes_import_only_yade_numpy_scipy_yaml_stdlib_and_their_helpers():
     for path in (ROOT / "yade_scenes").glob("*.py"):
         extra = imports(path) - allowed
         assert not extra, (path.name, extra)
+
+
+def test_the_cli_loads_no_heavy_library_before_a_command_needs_it():
+    """`import dem_cal.cli` (what --help, check, status, scenes and schema pay first) loads none of
+    matplotlib, scikit-learn, pymoo, pydoe or pandas; every stage the package exports resolves."""
+    probe = ("import sys, dem_cal, dem_cal.cli; heavy = ('matplotlib', 'sklearn', 'pymoo', 'pydoe', 'pandas'); "
+             "print(sorted({m.split('.')[0] for m in sys.modules} & set(heavy)))")
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
+    import dem_cal
+
+    assert all(callable(getattr(dem_cal, n)) for n in dem_cal.__all__ if n != "STUDY_SCHEMA")

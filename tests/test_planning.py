@@ -54,11 +54,13 @@ def test_augmented_plan_reuses_the_runs_of_its_base(tmp_path):
     assert kinds.count("axial") == 4 and kinds.count("center") == 2
 
 
-def test_only_two_level_plans_count_as_screening_plans():
-    from dem_cal.study import is_two_level
+def test_only_two_level_and_definitive_screening_plans_count_as_screening_plans():
+    from dem_cal.study import is_screening, is_two_level
 
     assert is_two_level({"design": "plackett_burman"})
     assert is_two_level({"design": "full_factorial"}) and is_two_level({"design": "full_factorial", "levels": [2, 2]})
     assert not is_two_level({"design": "full_factorial", "levels": 3})
     assert not is_two_level({"design": "full_factorial", "levels": [2, 3]})
     assert not is_two_level({"design": "box_behnken"})
+    assert is_screening({"design": "definitive_screening"}) and not is_two_level({"design": "definitive_screening"})
+    assert not is_screening({"design": "box_behnken"})

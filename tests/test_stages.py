@@ -8,7 +8,8 @@ import pytest
 from conftest import requires_yade, write_study
 from dem_cal import load_study, run
 from dem_cal.analysis import fit
-from dem_cal.calibration import QualityGateError, calibrate, validate
+from dem_cal.calibration import calibrate, validate
+from dem_cal.errors import QualityGateError
 from dem_cal.report import report
 
 pytestmark = requires_yade
@@ -209,3 +210,30 @@ def test_a_material_card_carries_the_verified_rock_into_another_study(tmp_path, 
     with pytest.raises(StudyError, match="plans: a study without factors verifies its material card"):
         load_study(write_study(tmp_path / "b", {"name": "again", **keep, "material": rel,
                                                 "plans": [{"name": "ff", "design": "full_factorial"}]}))
+
+def test_a_definitive_screening_finds_the_active_factors_and_its_runs_feed_the_surface(tmp_path, fault_scenes):
+    """y = x^2 + offset: a definitive screening design (9 runs for 3 factors) flags x and offset and not the
+    sleep; the faced CCD on the two active factors (the sleep at its centre) shares the centre run and the
+    fold-over pair that holds the sleep at 0, and the surrogate is fitted on the runs of both plans."""
+    from dem_cal.analysis import screen
+    from dem_cal.store import Store
+
+    st = load_study(write_study(tmp_path, {
+        "name": "dsd", "scene": "faulty",
+        "factors": [{"name": "x", "low": 1.0, "high": 2.0, "unit": "m"},
+                    {"name": "offset_m2", "low": 0.0, "high": 1.0, "unit": "m^2"},
+                    {"name": "sleep_s", "low": 0.0, "high": 0.01, "unit": "s"}],
+        "plans": [{"name": "screen", "design": "definitive_screening"},
+                  {"name": "rsm", "design": "central_composite", "factors_from": "screen", "face": "faced",
+                   "center": 1}],
+        "executor": {"jobs": 2}}))
+    run(st)
+    result = screen(st)
+    assert result["plan"] == "screen" and result["active_union"] == ["x", "offset_m2"]
+    y = result["responses"]["y"]["conditions"]["c0"]
+    assert y["method"] == "anova" and y["dof_error"] == 5 and y["runs"] == 9
+    run(st)
+    with Store(st.study_dir / "store.sqlite") as store:
+        runs = {p: {r["run_id"] for r in store.runs_of([p])} for p in ("screen", "rsm")}
+    assert len(runs["screen"]) == 9 and len(runs["rsm"]) == 9 and len(runs["screen"] & runs["rsm"]) == 3
+    assert fit(st)["models"]["y@c0"]["runs"] == 15
