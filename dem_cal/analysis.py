@@ -170,11 +170,15 @@ def build_surrogate(study: Study, frame: pd.DataFrame, response: str, condition:
     # fewer runs than terms: step down quadratic -> interaction -> linear
     ladder = ["quadratic", "interaction", "linear"]
     candidates = ladder[ladder.index(terms):] if isinstance(terms, str) else [terms]
+    chosen = study.surrogate["transform"]
+    transforms = {"none": [None], "log": ["log"], "auto": [None, "log"] if np.all(y > 0) else [None]}[chosen]
     for candidate in candidates:
         if not isinstance(candidate, str) or candidate == "linear" or \
                 len(y) > len(standard_terms(len(factors), candidate)):
-            model = PolynomialSurface(candidate, factor_names=factors, selection=study.surrogate["selection"])
-            return Surrogate(response, condition, factors, model.fit(X, y), X, y)
+            fits = [PolynomialSurface(candidate, factor_names=factors, selection=study.surrogate["selection"],
+                                      response_transform=t).fit(X, y) for t in transforms]
+            best = max(fits, key=lambda m: np.nan_to_num(m.q2_natural_, nan=-np.inf))  # ties: untransformed
+            return Surrogate(response, condition, factors, best, X, y)
     raise AssertionError("the ladder ends with 'linear'")
 
 
@@ -210,15 +214,19 @@ def quality(s: Surrogate, folds: int) -> dict:
     out: dict = {"runs": n, "factors": s.factors}
     if isinstance(s.model, PolynomialSurface):
         m = s.model
+        scale = np.log if m.response_transform == "log" else np.asarray  # the scale the model was fitted on
+        # r2, adj_r2, rmse, coefficients: of the fit on its own scale; q2: on the response's scale, the gate's
         out.update({"terms": m.term_names_, "coef": m.coef_.tolist(), "stderr": m.stderr_.tolist(),
-                    "p_values": m.p_values_.tolist(), "r2": m.r2_, "adj_r2": m.adj_r2_, "q2": m.q2_,
-                    "rmse": m.rmse_, "lack_of_fit": lack_of_fit(s.X, s.y, m.predict(s.X), len(m.terms_))})
+                    "p_values": m.p_values_.tolist(), "r2": m.r2_, "adj_r2": m.adj_r2_, "q2": m.q2_natural_,
+                    "transform": m.response_transform or "none", "rmse": m.rmse_,
+                    "lack_of_fit": lack_of_fit(s.X, scale(s.y), scale(m.predict(s.X)), len(m.terms_))})
         k = min(folds, n)
         if n - n // k > len(m.terms_):
-            cv = cross_val_predict(PolynomialSurface(m.terms_as_strings(), factor_names=s.factors), s.X, s.y,
+            cv = cross_val_predict(PolynomialSurface(m.terms_as_strings(), factor_names=s.factors,
+                                                     response_transform=m.response_transform), s.X, s.y,
                                    cv=KFold(k, shuffle=True, random_state=0))
             out["cv_rmse"] = float(np.sqrt(np.mean((cv - s.y) ** 2)))
-        loo = s.y - (s.y - m.predict(s.X)) / np.clip(1 - m.leverage_, 1e-12, None)
+        loo = m.loo_prediction_
     else:
         loo = cross_val_predict(_kriging(len(s.factors)), s.X, s.y, cv=LeaveOneOut())
         out.update({"q2": _q2(s.y, loo), "r2": float(s.model.score(s.X, s.y))})

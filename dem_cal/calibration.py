@@ -21,7 +21,7 @@ from sklearn.exceptions import ConvergenceWarning
 from dem_cal import batch
 from dem_cal.analysis import VALIDATE_PLAN, WALL_TIME, build_surrogate, finished_runs, fit
 from dem_cal.errors import QualityGateError, StageOrderError
-from dem_cal.planning import natural_values, run_spec
+from dem_cal.planning import design_seed, natural_values, run_spec
 from dem_cal.store import Store
 from dem_cal.study import Study
 from surrogates import PolynomialSurface
@@ -97,27 +97,24 @@ class Objectives:
         cols = [self.factors.index(f) for f in s.factors]
         return s.model.predict(np.asarray(X)[:, cols])
 
-    def predictive(self, response: str, condition: str, X: np.ndarray, replicates: int) -> tuple:
-        """(mean, standard deviation, degrees of freedom) of the mean of ``replicates`` verification runs at
-        X: the surrogate's uncertainty plus the runs' own scatter (the fit's residual sigma for a polynomial,
-        which holds the seed scatter; the Gaussian process's predictive sigma, nugget included)."""
-        s = self.models[(response, condition)]
-        Xs = np.asarray(X)[:, [self.factors.index(f) for f in s.factors]]
-        if isinstance(s.model, PolynomialSurface):
-            mean, sd = s.model.predict_std(Xs, replicates)
-            return mean, sd, s.model.dof_resid_
-        mean, sd = s.model.predict(Xs, return_std=True)
-        return mean, sd, np.inf
-
     def congruence_probability(self, X: np.ndarray, replicates: int) -> tuple[np.ndarray, np.ndarray]:
         """P(every calibrated target's verified mean lands within its Delta) at each row of X, and the
-        probability per target (columns in the order of ``labels``), targets taken as independent."""
+        probability per target (columns in the order of ``labels``), targets taken as independent.
+
+        The mean of ``replicates`` verification runs is predicted with the surrogate's uncertainty plus the
+        runs' own scatter: a polynomial's t variable from its residual sigma (which holds the seed scatter),
+        on the scale it was fitted on (ln y for a log fit); a Gaussian process's normal one, nugget included."""
         per = []
         for t, c in self.pairs:
-            mean, sd, dof = self.predictive(t.response, c, X, replicates)
             ref, delta = float(np.mean(t.values_si)), target_delta(t)
+            s = self.models[(t.response, c)]
+            Xs = np.asarray(X)[:, [self.factors.index(f) for f in s.factors]]
+            if isinstance(s.model, PolynomialSurface):
+                per.append(s.model.probability_within(Xs, ref - delta, ref + delta, replicates))
+                continue
+            mean, sd = s.model.predict(Xs, return_std=True)
             with np.errstate(divide="ignore", invalid="ignore"):
-                p = stats.t.cdf((ref + delta - mean) / sd, dof) - stats.t.cdf((ref - delta - mean) / sd, dof)
+                p = stats.norm.cdf((ref + delta - mean) / sd) - stats.norm.cdf((ref - delta - mean) / sd)
             per.append(np.where(sd > 0, p, (np.abs(mean - ref) <= delta).astype(float)))
         per = np.column_stack(per)
         return np.prod(per, axis=1), per
@@ -342,10 +339,12 @@ def target_delta(target) -> float:
 
 
 def _stage_plan(study: Study, name: str, family: str, points: list[tuple[str, dict, dict]],
-                replicates: int, holdout: bool = False) -> list[tuple]:
+                replicates: int, holdout: bool = False, design: bool = False) -> list[tuple]:
     """Write a stage plan (points given as (kind, coded, natural)) with its jobs and runs; return the jobs.
 
-    With ``holdout`` (verification) the held-out conditions run too.
+    With ``holdout`` (verification) the held-out conditions run too.  ``design`` points (a sequential
+    round's) take their seeds as the design's do (``design_seed``); a verification's replicates run
+    seed, seed+1, ...
     """
     hashes = study.code_hashes()
     rows, jobs, runs = [], [], {}
@@ -353,7 +352,8 @@ def _stage_plan(study: Study, name: str, family: str, points: list[tuple[str, di
         rows.append({"point": p, "kind": kind, "coded": coded, "natural": values})
         for condition in (study.conditions if holdout else study.design_conditions):
             for rep in range(replicates):
-                spec = run_spec(study, values, condition, rep, hashes)
+                seed = design_seed(study, [coded[f.name] for f in study.factors], rep) if design else study.seed + rep
+                spec = run_spec(study, values, condition, seed, hashes)
                 jobs.append((p, condition.name, rep, spec["run_id"]))
                 runs[spec["run_id"]] = spec
     with Store(study.study_dir / "store.sqlite") as store:
@@ -399,7 +399,7 @@ def sequential_validate(study: Study, budget: int, on_event=None) -> dict:
             full = np.array([[coded[f.name] for f in study.factors]])
             points.append(("sequential", coded, natural_values(study, full)[0]))
         round_ += 1
-        _stage_plan(study, f"@round{round_}", "sequential", points, 1)
+        _stage_plan(study, f"@round{round_}", "sequential", points, 1, design=True)
         batch.run(study, plans=[f"@round{round_}"], on_event=on_event)
         fit(study)
         cal = calibrate(study)

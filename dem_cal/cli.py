@@ -221,7 +221,8 @@ def fit_cmd(st: study_mod.Study) -> None:
     """Fit one surrogate per response and condition, with its quality numbers."""
     res = analysis.fit(st)
     for key, m in res["models"].items():
-        click.echo(f"{key:40s} runs {m['runs']:3d}  R2 {m.get('r2', float('nan')):7.3f}  "
+        fitted_on = "ln y" if m.get("transform") == "log" else "y   "
+        click.echo(f"{key:40s} runs {m['runs']:3d}  {fitted_on}  R2 {m.get('r2', float('nan')):7.3f}  "
                    f"Q2 {m.get('q2', float('nan')):7.3f}  Kriging Q2 {m.get('kriging_q2', float('nan')):7.3f}")
     for why in res.get("skipped", []):
         click.echo(f"no surrogate for {why}", err=True)

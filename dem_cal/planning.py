@@ -71,12 +71,19 @@ class PlannedPlan:
     runs: list[dict]
 
 
-def run_spec(study: Study, values: dict, condition, replicate: int, hashes: dict[str, str]) -> dict:
+def design_seed(study: Study, coded: np.ndarray, replicate: int) -> int:
+    """The seed of a design run: ``seed`` + the point's share of ``design_seeds`` packings (a hash of its
+    coded values, so that one point in two plans is one run) + ``design_seeds`` x the replicate."""
+    digest = hashlib.sha256((np.round(np.asarray(coded, float), 9) + 0.0).tobytes()).digest()  # + 0.0: no -0.0
+    share = int.from_bytes(digest[:4], "big") % study.design_seeds
+    return study.seed + share + study.design_seeds * replicate
+
+
+def run_spec(study: Study, values: dict, condition, seed: int, hashes: dict[str, str]) -> dict:
     """The run of a job in its condition's scene: scene defaults < fidelity < fixed < condition < factor
-    values; seed + replicate.  ``hashes``: scene name -> code hash (``Study.code_hashes``)."""
+    values; ``seed`` its packing.  ``hashes``: scene name -> code hash (``Study.code_hashes``)."""
     scene = study.scene_of(condition)
     params = {**scene.defaults(study.fidelity), **study.fixed_for(scene), **condition.values, **values}
-    seed = study.seed + replicate
     rid = scene_run_id(scene, hashes[scene.name], params, seed, study.fidelity)
     return {"run_id": rid, "scene": scene.name, "scene_hash": hashes[scene.name], "params": params, "seed": seed,
             "fidelity": study.fidelity}
@@ -146,7 +153,8 @@ def expand(study: Study, active: list[str] | None = None) -> list[PlannedPlan]:
                            "natural": values})
             for condition in study.design_conditions:
                 for rep in range(study.replicates):
-                    spec_run = run_spec(study, values, condition, rep + repeat * study.replicates, hashes)
+                    seed = design_seed(study, coded_row, rep + repeat * study.replicates)
+                    spec_run = run_spec(study, values, condition, seed, hashes)
                     jobs.append((p, condition.name, rep, spec_run["run_id"]))
                     runs[spec_run["run_id"]] = spec_run
         out.append(PlannedPlan(spec["name"], design, points, jobs, list(runs.values())))

@@ -641,6 +641,7 @@ def report(study: Study) -> Path:
     blocks = [_text("not run (dem-cal fit)")]
     if fitted:
         quality = pd.DataFrame([{"model": k, "runs": m["runs"], "terms": len(m.get("terms", [])) or None,
+                                 "fitted on": {"log": "ln y", "none": "y"}.get(m.get("transform"), "y"),
                                  "R2": m.get("r2"), "adj R2": m.get("adj_r2"), "Q2": m.get("q2"),
                                  "RMSE": m.get("rmse"), "CV RMSE": m.get("cv_rmse"),
                                  "Kriging Q2": m.get("kriging_q2"),

@@ -123,6 +123,12 @@ STUDY_SCHEMA: dict[str, Any] = {
         "replicates": {"type": "integer", "minimum": 1, "default": 1,
                        "description": "runs per design point and condition, with seeds seed, seed+1, ..."},
         "seed": {"type": "integer", "minimum": 0, "default": 0},
+        "design_seeds": {"type": "integer", "minimum": 1, "default": 1,
+                         "description": "packings the design points are spread over: a point runs with seed + "
+                                        "(a hash of its coded values mod design_seeds), its replicates "
+                                        "design_seeds further on, so that the surrogates see the seed scatter "
+                                        "as noise rather than one packing's bias; the verification replicates "
+                                        "run seed, seed+1, ... (1: every point on seed)"},
         "executor": {
             "type": "object", "additionalProperties": False,
             "properties": {
@@ -169,6 +175,10 @@ STUDY_SCHEMA: dict[str, Any] = {
                 "selection": {"enum": ["backward", "aic", None], "default": "backward"},
                 "q2_threshold": {"type": "number", "maximum": 1, "default": 0.5},
                 "folds": {"type": "integer", "minimum": 2, "default": 5},
+                "transform": {"enum": ["auto", "none", "log"], "default": "auto",
+                              "description": "polynomial surrogates: fit the response (none), its logarithm (log), "
+                                             "or whichever of the two has the higher Q^2 on the response's scale "
+                                             "(auto; log only for a response > 0 at every run)"},
             },
         },
         "report": {
@@ -338,6 +348,7 @@ class Study:
     surrogate: dict = field(default_factory=dict)
     calibration: dict = field(default_factory=dict)
     raw: dict = field(repr=False, default_factory=dict)
+    design_seeds: int = 1  # packings the design points are spread over (planning.design_seed)
 
     @property
     def scenes(self) -> list[SceneDeclaration]:
@@ -547,7 +558,7 @@ def load_study(path: str | os.PathLike, study_dir: str | os.PathLike | None = No
         raise StudyError(source, "screening.plan", f"must name a screening plan (two-level or definitive "
                          f"screening). Screening plans: {screens}.")
     surrogate = {"kind": "polynomial", "terms": "screening", "selection": "backward", "q2_threshold": 0.5,
-                 "folds": 5, **(data.get("surrogate") or {})}
+                 "folds": 5, "transform": "auto", **(data.get("surrogate") or {})}
     calibration = _check_calibration(source, data.get("calibration") or {}, responses, scene)
     for section, specs in (data.get("report") or {}).items():  # names in a report section must exist
         param_keys, response_keys = REPORT_KEYS[section]
@@ -566,7 +577,8 @@ def load_study(path: str | os.PathLike, study_dir: str | os.PathLike | None = No
         study_dir = path.parent / data.get("study_dir", f"studies/{data['name']}")
     return Study(path, data["name"], scene, fidelity, fixed, factors, conditions, list(responses), plans,
                  int(data.get("replicates", 1)), int(data.get("seed", 0)), executor, targets,
-                 Path(study_dir).resolve(), screening, surrogate, calibration, data)
+                 Path(study_dir).resolve(), screening, surrogate, calibration, data,
+                 int(data.get("design_seeds", 1)))
 
 
 def _take_material(source: str, base: Path, spec: str | dict, scenes: dict, fidelity: str, fixed: dict,

@@ -9,6 +9,12 @@ predicted R^2 (Q^2 from PRESS, through the hat matrix), RMSE, and prediction
 intervals.  ``selection="backward"`` drops terms by p-value and
 ``selection="aic"`` by Akaike's criterion n ln(SSE/n) + 2p, both keeping the
 hierarchy (a term stays while a higher term containing it stays).
+``response_transform="log"`` fits ln y instead (a strength, stiffness or force
+that spans a factor of several over the box is often closer to a polynomial in
+its logarithm, and its scatter closer to constant there): the statistics are
+those of the fit of ln y, ``predict`` returns exp of it (the median), and
+``q2_natural_`` is Q^2 of the leave-one-out predictions back on the scale of y,
+the number to compare the two fits by.
 """
 from __future__ import annotations
 
@@ -84,11 +90,12 @@ class PolynomialSurface(RegressorMixin, BaseEstimator):
     """Least-squares polynomial in coded factors with the statistics of response-surface methodology."""
 
     def __init__(self, terms: str | Sequence[str] = "quadratic", factor_names: Sequence[str] | None = None,
-                 selection: str | None = None, alpha_to_remove: float = 0.05):
+                 selection: str | None = None, alpha_to_remove: float = 0.05, response_transform: str | None = None):
         self.terms = terms
         self.factor_names = factor_names
         self.selection = selection
         self.alpha_to_remove = alpha_to_remove
+        self.response_transform = response_transform
 
     def _names(self, n: int) -> list[str]:
         names = list(self.factor_names) if self.factor_names is not None else [f"x{i}" for i in range(n)]
@@ -102,7 +109,14 @@ class PolynomialSurface(RegressorMixin, BaseEstimator):
                              f"Got {self.selection!r} instead.")
         if not 0 < self.alpha_to_remove < 1:
             raise ValueError(f"The 'alpha_to_remove' parameter must be in (0, 1). Got {self.alpha_to_remove!r}.")
+        if self.response_transform not in (None, "log"):
+            raise ValueError(f"The 'response_transform' parameter of PolynomialSurface must be None or 'log'. "
+                             f"Got {self.response_transform!r} instead.")
         X, y = check_X_y(X, y, y_numeric=True)
+        if self.response_transform == "log":
+            if not np.all(y > 0):
+                raise ValueError(f"A log response transform needs y > 0. Got min(y) = {y.min():g}.")
+            natural, y = y, np.log(y)
         self.n_features_in_ = X.shape[1]
         names = self._names(X.shape[1])
         terms = (standard_terms(X.shape[1], self.terms) if isinstance(self.terms, str)
@@ -133,7 +147,18 @@ class PolynomialSurface(RegressorMixin, BaseEstimator):
                 self._fit_terms(X, y, kept)
                 break
         self.term_names_ = [term_name(t, names) for t in self.terms_]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            loo = y - (y - design_matrix(X, self.terms_) @ self.coef_) / np.clip(1 - self.leverage_, 1e-12, None)
+        self.loo_prediction_ = self._back(loo)
+        observed = natural if self.response_transform == "log" else y
+        sst = float(((observed - observed.mean()) ** 2).sum())
+        self.q2_natural_ = (1 - float(((observed - self.loo_prediction_) ** 2).sum()) / sst
+                            if sst > 0 and np.isfinite(self.press_) else np.nan)
         return self
+
+    def _back(self, z: np.ndarray) -> np.ndarray:
+        """Model scale -> the scale of y."""
+        return np.exp(z) if self.response_transform == "log" else z
 
     def _fit_terms(self, X: np.ndarray, y: np.ndarray, terms: list[Term]) -> None:
         A = design_matrix(X, terms)
@@ -177,12 +202,13 @@ class PolynomialSurface(RegressorMixin, BaseEstimator):
     def predict(self, X) -> np.ndarray:
         check_is_fitted(self, "coef_")
         X = validate_data(self, X, reset=False)
-        return design_matrix(X, self.terms_) @ self.coef_
+        return self._back(design_matrix(X, self.terms_) @ self.coef_)
 
     def predict_std(self, X, replicates: int | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """(mean, standard deviation) of the prediction: of the fitted mean, or with ``replicates`` of the
-        mean of that many new runs (their own scatter, the residual sigma, over sqrt(replicates) added).
-        The residual degrees of freedom (``dof_resid_``) make it a t variable."""
+        """(mean, standard deviation) of the prediction on the model's scale (ln y with the log transform):
+        of the fitted mean, or with ``replicates`` of the mean of that many new runs (their own scatter, the
+        residual sigma, over sqrt(replicates) added).  The residual degrees of freedom (``dof_resid_``)
+        make it a t variable."""
         check_is_fitted(self, "coef_")
         X = validate_data(self, X, reset=False)
         A = design_matrix(X, self.terms_)
@@ -190,7 +216,18 @@ class PolynomialSurface(RegressorMixin, BaseEstimator):
         return A @ self.coef_, self.sigma_ * np.sqrt(h + (1.0 / replicates if replicates else 0.0))
 
     def predict_interval(self, X, level: float = 0.95) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Prediction and the ``level`` prediction interval of a new observation: (mean, low, high)."""
+        """Prediction and the ``level`` prediction interval of a new observation: (mean, low, high), on
+        the scale of y."""
         mean, sd = self.predict_std(X, replicates=1)
         half = stats.t.ppf(1 - (1 - level) / 2, self.dof_resid_) * sd
-        return mean, mean - half, mean + half
+        return self._back(mean), self._back(mean - half), self._back(mean + half)
+
+    def probability_within(self, X, low: float, high: float, replicates: int) -> np.ndarray:
+        """P(low <= the mean of ``replicates`` new runs <= high) at each row of X, from the t variable of
+        ``predict_std`` (with the log transform, the geometric mean, and the bounds taken to ln)."""
+        mean, sd = self.predict_std(X, replicates)
+        if self.response_transform == "log":
+            low, high = np.log(max(low, 1e-300)), np.log(high)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            p = stats.t.cdf((high - mean) / sd, self.dof_resid_) - stats.t.cdf((low - mean) / sd, self.dof_resid_)
+        return np.where(sd > 0, p, ((mean >= low) & (mean <= high)).astype(float))

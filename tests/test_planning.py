@@ -64,3 +64,24 @@ def test_only_two_level_and_definitive_screening_plans_count_as_screening_plans(
     assert not is_two_level({"design": "box_behnken"})
     assert is_screening({"design": "definitive_screening"}) and not is_two_level({"design": "definitive_screening"})
     assert not is_screening({"design": "box_behnken"})
+
+
+def test_design_seeds_spread_the_points_over_packings_and_keep_shared_points_one_run(tmp_path):
+    """design_seeds: 4 puts each point on one of 4 packings by a hash of its coded values, its replicates
+    4 seeds further on; a point in two plans stays one run; the default keeps every point on seed."""
+    data = brazilian_study(plans=[{"name": "ff", "design": "full_factorial", "levels": 3},
+                                  {"name": "ccd", "design": "central_composite", "face": "faced", "center": 3}],
+                           replicates=2, design_seeds=4)
+    study = load_study(write_study(tmp_path, data))
+    planned = {pp.name: pp for pp in expand(study)}
+    seeds = {r["run_id"]: r["seed"] for pp in planned.values() for r in pp.runs}
+    first = [seeds[j[3]] for j in planned["ff"].jobs if j[2] == 0]
+    assert set(first) <= {3, 4, 5, 6} and len(set(first)) >= 3  # 9 points over 4 packings
+    second = [seeds[j[3]] for j in planned["ff"].jobs if j[2] == 1]
+    assert second == [s + 4 for s in first]
+    centre = [seeds[j[3]] for j in planned["ccd"].jobs if planned["ccd"].points[j[0]]["kind"] == "center"]
+    assert len(set(centre)) == 6  # 3 centre points x 2 replicates: six packings
+    shared = {j[3] for j in planned["ff"].jobs} & {j[3] for j in planned["ccd"].jobs}
+    assert len(shared) == 2 * 9  # the faced CCD's 9 points of the 3^2 grid (corners, axial, one centre)
+    plain = load_study(write_study(tmp_path, {**data, "design_seeds": 1}))
+    assert {r["seed"] for pp in expand(plain) for r in pp.runs} == {3, 4, 5, 6, 7, 8}  # centre repeats: 3..8

@@ -103,3 +103,36 @@ def test_sobol_indices_of_a_fitted_surface():
     model = PolynomialSurface("linear").fit(x, 3 * x[:, 0])
     res = sobol_indices(model.predict, ["a", "b"], n=256)
     assert res["ST"]["a"] == pytest.approx(1.0, abs=0.02) and res["ST"]["b"] == pytest.approx(0.0, abs=0.02)
+
+
+def test_a_log_fit_wins_on_a_power_law_with_multiplicative_scatter_and_its_probabilities_hold():
+    """y = 8 exp(1.2 a - 0.5 b) with 8 % multiplicative scatter, a range of ~11x: a quadratic in ln y is exact
+    in the mean, one in y is not, and Q^2 on the scale of y says so.  Over 400 repeated designs, the
+    probability the log fit gives that the mean of 4 new runs lands in a band around its prediction
+    averages to the frequency with which it does (within 0.03): the probabilities are calibrated."""
+    rng = np.random.default_rng(5)
+    x = np.vstack([doe.central_composite(["a", "b"], face="faced", center=3).coded] * 2)
+    point = np.array([[0.3, -0.2]])
+    median = 8.0 * np.exp(1.2 * 0.3 + 0.1)
+
+    def draw(x, n=1):
+        return 8.0 * np.exp(1.2 * x[:, 0] - 0.5 * x[:, 1])[:, None] * np.exp(rng.normal(0, 0.08, (len(x), n)))
+
+    y = draw(x)[:, 0]
+    plain = PolynomialSurface("quadratic").fit(x, y)
+    logged = PolynomialSurface("quadratic", response_transform="log").fit(x, y)
+    assert logged.q2_natural_ > plain.q2_natural_ and plain.q2_natural_ == pytest.approx(plain.q2_)
+    assert logged.sigma_ == pytest.approx(0.08, rel=0.35)
+    assert logged.predict(point)[0] == pytest.approx(median, rel=0.05)
+    p, hit = [], []
+    for _ in range(400):  # the band a target's Delta makes around where the fit puts it
+        model = PolynomialSurface("quadratic", response_transform="log").fit(x, draw(x)[:, 0])
+        low, high = model.predict(point)[0] * np.exp([-0.04, 0.06])
+        p.append(model.probability_within(point, low, high, replicates=4)[0])
+        mean = np.exp(np.log(draw(point, 4)).mean())
+        hit.append(low <= mean <= high)
+    assert np.mean(p) == pytest.approx(np.mean(hit), abs=0.03)
+    with pytest.raises(ValueError, match="A log response transform needs y > 0"):
+        PolynomialSurface("linear", response_transform="log").fit(x, y - 10.0)
+    with pytest.raises(ValueError, match="must be None or 'log'"):
+        PolynomialSurface("linear", response_transform="sqrt").fit(x, y)
