@@ -132,8 +132,10 @@ def test_published_schema_matches_the_code():
 
 def test_example_study_is_valid():
     study = load_study(ROOT / "examples" / "brazilian_granite.yaml")
-    assert [p["name"] for p in study.plans] == ["screen", "screen_fold", "rsm"]
-    assert study.plan("rsm")["factors_from"] == "screen" and study.screening["plan"] == "screen_fold"
+    assert [p["name"] for p in study.plans] == ["screen", "rsm"] and study.plan("screen")["design"] == \
+        "definitive_screening"
+    assert study.plan("rsm")["factors_from"] == "screen" and study.screening["plan"] == "screen"
+    assert study.design_seeds == study.calibration["replicates"] == 4
     assert study.targets[1].tolerance_kind == "replicates" and len(study.targets[1].values_si) == 5
     assert copy.deepcopy(study.raw)["scene"] == "brazilian"
 
