@@ -25,8 +25,10 @@ STUDY = {
     "seed": 5,
     "executor": {"jobs": 2, "timeout_s": 300, "retries": 0},
     "surrogate": {"terms": "linear", "q2_threshold": 0.3},  # six points: strengths and moduli near linear in log
-    "calibration": {"verify": ["min_f1"], "replicates": 1, "budget": 0},
-    "targets": [{"response": "tensile_strength_Pa", "value": 6.0, "unit": "MPa", "tolerance": 0.15},
+    # a 1 % Delta on sigma_t (seed scatter ~20 % at this level): the first verification misses and the budget
+    # buys one sequential round (2 design points at both tests + the pick at both: 6 runs)
+    "calibration": {"verify": ["min_f1"], "replicates": 1, "budget": 6},
+    "targets": [{"response": "tensile_strength_Pa", "value": 6.0, "unit": "MPa", "tolerance": 0.01},
                 {"response": "ucs_Pa", "condition": "cylinder", "value": 25.0, "unit": "MPa", "tolerance": 0.15},
                 {"response": "specimen_young_modulus_Pa", "value": 20.0, "unit": "GPa", "tolerance": 0.15}],
 }
@@ -67,14 +69,15 @@ def test_a_test_that_cannot_measure_or_take_a_value_is_refused_by_name(tmp_path,
 @requires_yade
 @pytest.mark.yade
 def test_a_disc_and_a_cylinder_calibrate_together_and_both_are_verified(tmp_path):
-    """The whole method on two tests: plan -> runs -> fit -> calibrate -> verification -> report (resuming a
-    study is tests/test_resume.py's)."""
+    """The whole method on two tests: plan -> runs -> fit -> calibrate -> verification -> a sequential round
+    -> report (resuming a study is tests/test_resume.py's)."""
     path = write_study(tmp_path, STUDY)
     out = subprocess.run([*DEM_CAL, "all", str(path)], capture_output=True, text=True, timeout=1200)
     assert out.returncode in (0, 4), out.stderr[-3000:]  # 4: verified, not congruent
     status = json.loads(subprocess.run([*DEM_CAL, "status", "--json", str(path)], capture_output=True,
                                        text=True).stdout)
-    assert {r["plan"] for r in status["runs"]} == {"lhs", "@validate"} and status["counts"]["failed"] == 0
+    assert {r["plan"] for r in status["runs"]} == {"lhs", "@round1", "@validate"}
+    assert status["counts"]["failed"] == 0 and "round 1: 2 points, 6 runs" in out.stdout
     from dem_cal.store import Store
 
     study = load_study(path)
@@ -88,6 +91,8 @@ def test_a_disc_and_a_cylinder_calibrate_together_and_both_are_verified(tmp_path
     checks = val["points"]["min_f1"]["checks"]
     assert set(checks) == {"tensile_strength_Pa@disc", "ucs_Pa@cylinder", "specimen_young_modulus_Pa@cylinder"}
     assert all(len(c["y_sim_runs"]) == 1 and c["y_sim_mean"] > 0 for c in checks.values())
+    assert [r["round"] for r in val["rounds"]] == [1] and val["round_runs"] == 6
     html = (study.study_dir / "report" / "report.html").read_text()
     assert "brazilian, ucs" in html and "ucs_Pa@cylinder" in html and "Pragmatic congruence" in html
+    assert "Sequential rounds: 1, 6 runs" in html
     assert html.count("data:image/png;base64,") >= 5
