@@ -6,14 +6,14 @@ The stages are plain functions taking a study first, callable without the CLI::
     study = dem_cal.load_study("examples/brazilian_granite.yaml")
     dem_cal.plan(study); dem_cal.run(study); dem_cal.export(study, "results.csv")
     dem_cal.screen(study); dem_cal.run(study); dem_cal.fit(study); dem_cal.calibrate(study)
-    dem_cal.sequential_validate(study, budget=24); dem_cal.write_card(study); dem_cal.report(study)
+    dem_cal.sequential_validate(study, budget=24); dem_cal.write_card(study); dem_cal.write_report(study)
 """
 import importlib
 
 _API = {"run": "batch", "plan": "planning", "export": "results", "results_frame": "results", "status": "results",
         "STUDY_SCHEMA": "study", "load_study": "study", "try_scene": "trying", "screen": "analysis", "fit": "analysis",
         "calibrate": "calibration", "validate": "calibration", "sequential_validate": "calibration",
-        "report": "report", "write_card": "cards"}
+        "write_report": "report:report", "write_card": "cards"}  # "module:name" when the names differ
 
 __all__ = sorted(_API)
 
@@ -22,5 +22,6 @@ def __getattr__(name: str):
     """The stage functions, imported on first use (PEP 562): ``import dem_cal.errors`` or ``dem-cal --help``
     does not pay for pandas, scikit-learn and the designs."""
     if name in _API:
-        return getattr(importlib.import_module(f"dem_cal.{_API[name]}"), name)
+        module, _, attr = _API[name].partition(":")
+        return getattr(importlib.import_module(f"dem_cal.{module}"), attr or name)
     raise AttributeError(f"module 'dem_cal' has no attribute {name!r}")

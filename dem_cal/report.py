@@ -72,7 +72,7 @@ def _in_units(study: Study, frame: pd.DataFrame) -> pd.DataFrame:
     """``frame`` with every column of a known SI quantity scaled to engineering units, the unit in its header."""
     out = frame.copy()
     for column in frame.columns:
-        unit = study.unit_of(str(column))
+        unit = study.unit_of(str(column).split("@")[0])  # a response at a condition: the response's unit
         values = pd.to_numeric(frame[column], errors="coerce")
         if unit in ("-", "") or values.isna().all():
             continue
@@ -666,8 +666,7 @@ def report(study: Study) -> Path:
         picks = pd.DataFrame([{"pick": k, "f1": p["f1"], "P(congruent)": p["probability"], **p["natural"],
                                **p["predicted"]} for k, p in cal["picks"].items()])
         ident = cal["identifiability"]
-        blocks = figs.take() + [_table(_in_units(study, picks.rename(columns=lambda c: c.split("@")[0]
-                                                                     if "@" in c else c))),
+        blocks = figs.take() + [_table(_in_units(study, picks)),
                                 _text(f"Identifiability: {ident['words']}. Local sensitivity at the robust pick: "
                                       f"rank {ident['rank']} of {len(cal['factors'])}, condition number "
                                       f"{ident['condition']:.3g}; {ident['congruent_share']:.1%} of "

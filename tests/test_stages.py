@@ -237,3 +237,22 @@ def test_a_definitive_screening_finds_the_active_factors_and_its_runs_feed_the_s
         runs = {p: {r["run_id"] for r in store.runs_of([p])} for p in ("screen", "rsm")}
     assert len(runs["screen"]) == 9 and len(runs["rsm"]) == 9 and len(runs["screen"] & runs["rsm"]) == 3
     assert fit(st)["models"]["y@c0"]["runs"] == 15
+
+
+def test_a_response_calibrated_at_two_conditions_is_reported_per_condition(tmp_path, fault_scenes):
+    """y = x^2 + offset at two offsets, a target at each: the report's picks table keeps one column per
+    response and condition, each in the response's unit."""
+    st = load_study(write_study(tmp_path, {
+        "name": "two", "scene": "faulty", "factors": [{"name": "x", "low": 0.0, "high": 2.0, "unit": "m"}],
+        "conditions": [{"name": "low", "offset_m2": 0.0}, {"name": "high", "offset_m2": 0.5}],
+        "plans": [{"name": "lhs", "design": "latin_hypercube", "n": 6, "seed": 2}],
+        "surrogate": {"terms": "quadratic"},
+        "calibration": {"replicates": 1, "verify": ["min_f1"], "nsga2": {"pop_size": 12, "generations": 5}},
+        "targets": [{"response": "y", "condition": "low", "value": 2.25, "unit": "-", "tolerance": 0.05},
+                    {"response": "y", "condition": "high", "value": 2.75, "unit": "-", "tolerance": 0.05}],
+        "executor": {"jobs": 2}}))
+    run(st)
+    fit(st)
+    calibrate(st)
+    html = report(st).read_text()
+    assert "y@low [m^2]" in html and "y@high [m^2]" in html
