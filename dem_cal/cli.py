@@ -15,7 +15,7 @@ from pathlib import Path
 
 import click
 
-from dem_cal.errors import DemCalError
+from dem_cal.errors import EXIT_RUNS_FAILED, DemCalError
 from dem_cal.scenes import available_scenes, load_scene
 
 
@@ -32,11 +32,10 @@ def _lazy(name: str):
     return module
 
 
-analysis, batch, calibration, cards, planning, report_mod, results, study_mod, trying = (
-    _lazy(f"dem_cal.{m}") for m in ("analysis", "batch", "calibration", "cards", "planning", "report", "results",
-                                    "study", "trying"))
+analysis, batch, calibration, cards, pipeline, planning, report_mod, results, study_mod, trying = (
+    _lazy(f"dem_cal.{m}") for m in ("analysis", "batch", "calibration", "cards", "pipeline", "planning", "report",
+                                    "results", "study", "trying"))
 
-EXIT_RUNS_FAILED = 1
 
 
 def _reported(fn):
@@ -95,7 +94,10 @@ def main() -> None:
 @study_command("plan")
 def plan_cmd(st: study_mod.Study) -> None:
     """Build the design plans of STUDY_FILE and write them to the store."""
-    res = planning.plan(st)
+    _show_plan(st, planning.plan(st))
+
+
+def _show_plan(st: study_mod.Study, res) -> None:
     for name, n in res.plans.items():
         info = res.info[name]
         extra = {k: info[k] for k in ("resolution", "alpha", "defining_relation", "centered_discrepancy") if k in info}
@@ -118,6 +120,9 @@ def _progress_printer():
             if data.get("dashboard"):
                 click.echo(f"Dask dashboard: {data['dashboard']}")
             state.update(todo=data["todo"], done=0, failed=0, t0=time.monotonic())
+            if state["bar"]:  # the next batch of a pipeline
+                state["bar"].__exit__(None, None, None)
+                state["bar"] = None
             if data["todo"] and sys.stderr.isatty():
                 state["bar"] = click.progressbar(length=data["todo"], label="running", show_eta=True,
                                                  show_pos=True, file=sys.stderr)
@@ -161,10 +166,14 @@ def run_cmd(st: study_mod.Study, plans: tuple[str, ...], retry_failed: bool, wai
         res = batch.run(st, plans=list(plans) or None, retry_failed=retry_failed, wait=wait, on_event=on_event)
     finally:
         close()
-    click.echo(f"done in {res.wall_time_s:.1f} s: {res.ok} ok, {res.failed} failed, {res.retried} retries, "
-               f"{res.skipped} skipped, {res.ingested} recovered")
+    _show_run(st, res)
     if res.failed:
         sys.exit(EXIT_RUNS_FAILED)
+
+
+def _show_run(st: study_mod.Study, res) -> None:
+    click.echo(f"done in {res.wall_time_s:.1f} s: {res.ok} ok, {res.failed} failed, {res.retried} retries, "
+               f"{res.skipped} skipped, {res.ingested} recovered")
 
 
 @study_command("status")
@@ -208,7 +217,10 @@ def export_cmd(st: study_mod.Study, output: Path | None, fmt: str | None, pick: 
 @study_command("screen")
 def screen_cmd(st: study_mod.Study) -> None:
     """Main effects and active factors per response from the screening plan."""
-    res = analysis.screen(st)
+    _show_screen(st, analysis.screen(st))
+
+
+def _show_screen(st: study_mod.Study, res: dict) -> None:
     for response, r in res["responses"].items():
         methods = {c["method"] for c in r["conditions"].values()}
         click.echo(f"{response:28s} active: {', '.join(r['active']) or '-'}  ({'/'.join(sorted(methods))})")
@@ -219,7 +231,10 @@ def screen_cmd(st: study_mod.Study) -> None:
 @study_command("fit")
 def fit_cmd(st: study_mod.Study) -> None:
     """Fit one surrogate per response and condition, with its quality numbers."""
-    res = analysis.fit(st)
+    _show_fit(st, analysis.fit(st))
+
+
+def _show_fit(st: study_mod.Study, res: dict) -> None:
     for key, m in res["models"].items():
         fitted_on = "ln y" if m.get("transform") == "log" else "y   "
         click.echo(f"{key:40s} runs {m['runs']:3d}  {fitted_on}  R2 {m.get('r2', float('nan')):7.3f}  "
@@ -231,7 +246,10 @@ def fit_cmd(st: study_mod.Study) -> None:
 @study_command("calibrate")
 def calibrate_cmd(st: study_mod.Study) -> None:
     """Pareto sets of the calibration errors on the surrogates, and the picked points."""
-    res = calibration.calibrate(st)
+    _show_calibrate(st, calibration.calibrate(st))
+
+
+def _show_calibrate(st: study_mod.Study, res: dict) -> None:
     for name, pick in res["picks"].items():
         values = ", ".join(f"{k}={v:.4g}" for k, v in pick["natural"].items())
         click.echo(f"{name:15s} f1={pick['f1']:.4f}  P(congruent)={pick['probability']:.2f}  {values}")
@@ -253,6 +271,10 @@ def validate_cmd(st: study_mod.Study, budget: int | None = None) -> None:
         res = calibration.sequential_validate(st, budget, on_event=on_event)
     finally:
         close()
+    _show_validate(st, res)
+
+
+def _show_validate(st: study_mod.Study, res: dict) -> None:
     for r in res["rounds"]:
         chance = ", ".join(f"{k} P={p:.2f}" for k, p in r["probability"].items())
         verdict = ", ".join(f"{k} {'congruent' if ok else 'NOT congruent'}" for k, ok in r["congruent"].items())
@@ -275,44 +297,29 @@ def report_cmd(st: study_mod.Study) -> None:
 @study_arg
 @study_dir_opt
 @executor_opt
-@click.pass_context
 @_reported
-def all_cmd(ctx: click.Context, study_file: Path, study_dir: Path | None, executor: str | None,
-            dashboard: bool) -> None:
+def all_cmd(study_file: Path, study_dir: Path | None, executor: str | None, dashboard: bool) -> None:
     """Every stage in order (plan, run, screen, run the plans that need it, fit, calibrate, validate, report).
 
     Each stage resumes from the store, so rerunning `all` after a stop redoes nothing finished.
     """
-    st = study_mod.load_study(study_file, study_dir)
+    st = study_mod.with_executor(study_mod.load_study(study_file, study_dir), executor, dashboard)
+    shows = {"plan": _show_plan, "run": _show_run, "screen": _show_screen, "fit": _show_fit,
+             "calibrate": _show_calibrate, "validate": _show_validate, "screen_skipped": _show_skipped_screen}
 
-    def stage(cmd, optional=False, **kw):
-        try:
-            ctx.invoke(cmd, study_file=study_file, study_dir=study_dir, executor=executor, dashboard=dashboard,
-                       **kw)
-        except SystemExit as exc:
-            if exc.code not in (0, None, EXIT_RUNS_FAILED):
-                if not optional:
-                    raise
-                click.echo("(no plan takes its factors from the screening: `all` goes on without it)", err=True)
+    def show(stage: str, result) -> None:
+        shows.get(stage, lambda st, path: click.echo(f"wrote {path}"))(st, result)
 
-    if not st.factors:  # a material card's rock to verify
-        stage(validate_cmd)
-        stage(report_cmd)
-        return
-    stage(plan_cmd)
-    stage(run_cmd, plans=(), retry_failed=False, wait=False)
-    if any(study_mod.is_screening(p) for p in st.plans):
-        needed = any(p.get("factors_from") for p in st.plans)
-        stage(screen_cmd, optional=not needed)  # a two-level sweep too small to screen still gets its report
-        if needed:
-            stage(run_cmd, plans=(), retry_failed=False, wait=False)
-    stage(export_cmd, output=st.study_dir / "results.csv", fmt=None, pick=None)
-    stage(fit_cmd)
-    if st.targets:
-        stage(calibrate_cmd)
-        stage(validate_cmd)
-        stage(export_cmd, output=None, fmt=None, pick=st.calibration["verify"][0])
-    stage(report_cmd)
+    on_event, close = _progress_printer()
+    try:
+        pipeline.all_stages(st, show, on_event)
+    finally:
+        close()
+
+
+def _show_skipped_screen(st: study_mod.Study, exc: Exception) -> None:
+    click.echo(f"error: {exc}", err=True)
+    click.echo("(no plan takes its factors from the screening: `all` goes on without it)", err=True)
 
 
 @main.command("scenes")

@@ -5,6 +5,8 @@ how to fix it, so that a user never needs a traceback.
 """
 from __future__ import annotations
 
+EXIT_RUNS_FAILED = 1  # not an error: the batch completed and some of its runs failed (their reasons are stored)
+
 
 class DemCalError(Exception):
     """Base of every error dem-cal reports to a user."""
