@@ -394,14 +394,21 @@ def schema_cmd(output: Path | None) -> None:
 
 @main.command("check")
 @study_arg
+@click.option("--plans", "build", is_flag=True,
+              help="Build the designs too (their points against the scene's ranges) and count the jobs, as "
+                   "`dem-cal plan` would, writing nothing (the design libraries cost about 1.5 s to load).")
 @_reported
-def check_cmd(study_file: Path) -> None:
-    """Check STUDY_FILE against the schema and the scene; write nothing."""
+def check_cmd(study_file: Path, build: bool) -> None:
+    """Check STUDY_FILE against the schema and the scene (values, units, ranges, lab files, plan options);
+    write nothing."""
     st = study_mod.load_study(study_file)
-    planned = planning.expand(st)
     later = [p["name"] for p in st.plans if p.get("factors_from")]
-    click.echo(f"{st.path}: valid ({len(planned)} plans, {sum(len(p.jobs) for p in planned)} jobs"
-               + (f"; planned after screening: {', '.join(later)}" if later else "") + ")")
+    after = f"; planned after screening: {', '.join(later)}" if later else ""
+    if not build:
+        click.echo(f"{st.path}: valid ({len(st.plans)} plans{after}; `check --plans` builds their designs)")
+        return
+    planned = planning.expand(st)
+    click.echo(f"{st.path}: valid ({len(planned)} plans, {sum(len(p.jobs) for p in planned)} jobs{after})")
 
 
 if __name__ == "__main__":

@@ -44,3 +44,17 @@ def test_the_cli_loads_no_heavy_library_before_a_command_needs_it():
     import dem_cal
 
     assert all(callable(getattr(dem_cal, n)) for n in dem_cal.__all__ if n != "STUDY_SCHEMA")
+
+
+def test_check_answers_without_the_design_libraries_and_check_plans_builds_the_designs():
+    """`dem-cal check` validates a study without loading pydoe, scikit-learn, pymoo or matplotlib (the
+    part that costs seconds); `check --plans` builds the designs and counts the jobs."""
+    study = ROOT / "examples" / "brazilian_granite.yaml"
+    probe = ("import sys\nfrom dem_cal.cli import main\nfor args in (['check', sys.argv[1]], ['check', '--plans', "
+             "sys.argv[1]]):\n    try:\n        main(args)\n    except SystemExit as exc:\n        assert not exc.code\n"
+             "    print(sorted({m.split('.')[0] for m in sys.modules} & {'pydoe', 'sklearn', 'pymoo', 'matplotlib'}))")
+    out = subprocess.run([sys.executable, "-c", probe, str(study)], capture_output=True, text=True)
+    lines = out.stdout.splitlines()
+    assert out.returncode == 0, out.stderr
+    assert "valid (2 plans; planned after screening: rsm" in lines[0] and lines[1] == "[]"
+    assert "valid (1 plans, 9 jobs; planned after screening: rsm)" in lines[2] and lines[3] == "['pydoe']"
