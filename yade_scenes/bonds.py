@@ -332,16 +332,12 @@ class Bonder:
     def particle_state(self):
         """(fragment, broken) per bonded body id, as of the last check (no check is run, so a frame written
         now changes nothing): its component of the intact-bond graph and how many of its bonds broke."""
-        from scipy.sparse import coo_matrix
-        from scipy.sparse.csgraph import connected_components
+        import meta_particles
 
         ids = sorted(self.made)
         index = {i: k for k, i in enumerate(ids)}
         intact = [(index[a], index[b]) for a, b, *_, alive in self.bonds if alive and a in index and b in index]
-        rows = [a for a, _ in intact]
-        cols = [b for _, b in intact]
-        graph = coo_matrix((np.ones(len(intact)), (rows, cols)), shape=(len(ids), len(ids)))
-        _, labels = connected_components(graph, directed=False)
+        labels = meta_particles.components(len(ids), intact)
         count = {}
         for a, b, *_, alive in self.bonds:
             if alive:
