@@ -182,17 +182,33 @@ def status_cmd(st: study_mod.Study, as_json: bool) -> None:
     """Counts of runs by state and a table of the jobs of STUDY_FILE."""
     s = results.status(st)
     if as_json:
-        runs = s.table.astype(object).where(s.table.notna(), None).to_dict(orient="records")
-        click.echo(json.dumps({"counts": s.counts, "runs": runs}, indent=1, default=lambda v: v.item()))
+        runs = [{k: None if isinstance(v, float) and v != v else v for k, v in row.items()} for row in s.rows]
+        click.echo(json.dumps({"counts": s.counts, "runs": runs}, indent=1, default=_json_value))
         return
     click.echo("  ".join(f"{k}: {v}" for k, v in s.counts.items()))
-    if s.table.empty:
+    if not s.rows:
         click.echo("no plan yet: run `dem-cal plan`")
         return
     cols = ["plan", "point", "condition", "replicate", "run_id", "status", "failure_class", "wall_time_s"]
     cols += [r for r in st.responses[:3]]
-    with_pd = s.table[cols]
-    click.echo(with_pd.to_string(index=False, float_format=lambda v: f"{v:.4g}"))
+    click.echo(_text_table(cols, [[row.get(c) for c in cols] for row in s.rows]))
+
+
+def _json_value(v):
+    """JSON for what ``json`` cannot write itself: numpy scalars as Python numbers."""
+    return v.item() if hasattr(v, "item") else str(v)
+
+
+def _text_table(columns: list[str], rows: list[list]) -> str:
+    """Right-aligned columns, floats to 4 significant digits, missing values blank."""
+    def cell(v):
+        if v is None or (isinstance(v, float) and v != v):
+            return ""
+        return f"{v:.4g}" if isinstance(v, float) else str(v)
+
+    cells = [columns] + [[cell(v) for v in row] for row in rows]
+    widths = [max(len(r[k]) for r in cells) for k in range(len(columns))]
+    return "\n".join("  ".join(c.rjust(w) for c, w in zip(r, widths)) for r in cells)
 
 
 @study_command("export")

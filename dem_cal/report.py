@@ -321,10 +321,15 @@ def _scene_curves(fig_set: _Figures, study: Study, plots: dict, rows: pd.DataFra
         plt.close(fig)
 
 
+SNAPSHOT_FRAGMENT_COLOURS = 12  # up to this many fragments are told apart by colour; more are coloured by size
+
+
 def _snapshots(fig_set: _Figures, study: Study, rows: pd.DataFrame) -> None:
-    """The particles at the end of the first run of each scene (its ``particles`` series), seen along the
-    axis the assembly is thinnest in; coloured by fragment when the bonds left two or more, else by broken
-    bonds (bonded rock), else by radius."""
+    """The particles at the end of the first run of each scene (its ``particles`` series): a section when
+    the scene declares one (``snapshot`` in its JSON: the section's normal axis and thickness as a
+    fraction of the assembly's extent), else everything seen along the axis the assembly is thinnest in.
+    Coloured by fragment when the bonds left 2 to 12 fragments, by piece size (fragment or clump) when
+    there are more pieces, else by broken bonds (bonded rock), else by radius."""
     from matplotlib.collections import EllipseCollection
 
     for scene in study.scenes:
@@ -337,10 +342,23 @@ def _snapshots(fig_set: _Figures, study: Study, rows: pd.DataFrame) -> None:
         else:
             continue
         xyz = part[["x_m", "y_m", "z_m"]].to_numpy(float)
-        shown = sorted(np.argsort(np.ptp(xyz, axis=0))[1:])  # drop the thinnest axis
+        section = scene.snapshot.get("section_normal")
+        if section:
+            normal = "xyz".index(section)
+            middle, half = np.median(xyz[:, normal]), 0.5 * scene.snapshot["thickness_fraction"] * np.ptp(xyz[:, normal])
+            keep = np.abs(xyz[:, normal] - middle) <= half
+            part, xyz = part[keep], xyz[keep]
+            shown = [k for k in range(3) if k != normal]
+            view = f"a section {1e3 * 2 * half:.0f} mm thick normal to {section}"
+        else:
+            shown = sorted(np.argsort(np.ptp(xyz, axis=0))[1:])  # drop the thinnest axis
+            view = f"seen along {'xyz'[3 - sum(shown)]}"
         fragments = part.fragment[part.fragment >= 0]
         sizes = fragments.value_counts()
-        if (sizes >= 5).sum() >= 2:
+        pieces = (sizes >= 5).sum() + part.clump[(part.clump >= 0) & (part.fragment < 0)].nunique()
+        if pieces > SNAPSHOT_FRAGMENT_COLOURS and "piece_size_m" in part:
+            value, label, cmap = part.piece_size_m.to_numpy(float) * 1e3, "piece size [mm]", "viridis"
+        elif (sizes >= 5).sum() >= 2:
             big = {f: k for k, f in enumerate(sizes[sizes >= 5].index)}
             value, label, cmap = part.fragment.map(lambda f: big.get(f, -1)).to_numpy(float), "fragment", "tab20"
         elif len(fragments):
@@ -359,13 +377,12 @@ def _snapshots(fig_set: _Figures, study: Study, rows: pd.DataFrame) -> None:
         bar = fig.colorbar(circles, ax=ax)
         bar.set_label(label, fontsize=7)
         bar.ax.tick_params(labelsize=6)
-        axes_names = "xyz"
-        ax.set_xlabel(f"{axes_names[shown[0]]} [mm]", fontsize=7)
-        ax.set_ylabel(f"{axes_names[shown[1]]} [mm]", fontsize=7)
+        ax.set_xlabel(f"{'xyz'[shown[0]]} [mm]", fontsize=7)
+        ax.set_ylabel(f"{'xyz'[shown[1]]} [mm]", fontsize=7)
         ax.tick_params(labelsize=6)
         ax.set_title(f"{scene.name}: {r.run_id} ({r.condition}, rep {r.replicate}), end of run", fontsize=7)
         fig_set.add(fig, f"particles_{scene.name}", f"The particles of a verification run of {scene.name} at its "
-                    f"end, seen along {axes_names[3 - sum(shown)]}, coloured by {label}")
+                    f"end, {view}, coloured by {label}")
 
 
 def _maps(fig_set: _Figures, study: Study, row: pd.Series) -> None:

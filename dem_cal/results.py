@@ -3,25 +3,35 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-
-import pandas as pd
+from typing import TYPE_CHECKING
 
 from dem_cal.store import Store
 from dem_cal.study import Study
 
+if TYPE_CHECKING:
+    import pandas as pd
+
 
 @dataclass
 class Status:
+    """Counts of runs by state and one record per job (``rows``, plain Python: ``status`` answers without
+    loading pandas; ``table`` is the same as a DataFrame)."""
     counts: dict[str, int]
-    table: pd.DataFrame
+    rows: list[dict]
+
+    @property
+    def table(self) -> pd.DataFrame:
+        import pandas as pd
+
+        return pd.DataFrame.from_records(self.rows)
 
 
 def _store(study: Study) -> Store:
     return Store(study.study_dir / "store.sqlite")
 
 
-def results_frame(study: Study) -> pd.DataFrame:
-    """One row per job: plan, point, condition, replicate, run id, status, factors (coded and SI), responses."""
+def results_records(study: Study) -> list[dict]:
+    """One record per job: plan, point, condition, replicate, run id, status, factors (coded and SI), responses."""
     with _store(study) as store:
         rows = store.jobs_table()
     factors = [f.name for f in study.factors]
@@ -40,15 +50,21 @@ def results_frame(study: Study) -> pd.DataFrame:
         rec.update({"yade_version": diag.get("yade_version"), "threads": diag.get("threads"),
                     "stop_reason": diag.get("stop_reason")})
         records.append(rec)
-    return pd.DataFrame.from_records(records)
+    return records
+
+
+def results_frame(study: Study) -> pd.DataFrame:
+    """``results_records`` as a DataFrame."""
+    import pandas as pd
+
+    return pd.DataFrame.from_records(results_records(study))
 
 
 def status(study: Study) -> Status:
     """Counts of runs by state and the table of jobs."""
     with _store(study) as store:
         counts = store.counts()
-    frame = results_frame(study)
-    return Status(counts, frame)
+    return Status(counts, results_records(study))
 
 
 def export(study: Study, path: str | Path, fmt: str | None = None) -> Path:

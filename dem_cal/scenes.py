@@ -91,6 +91,7 @@ class SceneDeclaration:
     plots: dict[str, list[str]]  # series name -> [x column, y column(, group column)] the report draws
     maps: dict[str, list[str]] = field(default_factory=dict)  # series -> [x, y, value(, group)] drawn as heat maps
     resolution: tuple[str, ...] = ()  # the parameters that set the particle size a calibrated rock belongs to
+    snapshot: dict = field(default_factory=dict)  # {section_normal: x|y|z, thickness_fraction}: the report's view
 
     def file_digests(self, params: dict) -> dict[str, str]:
         """SHA-256 of the files that "file" parameters name, so that editing one changes the run ids."""
@@ -158,6 +159,10 @@ def load_scene(name: str, folder: Path | None = None, source: str = "scene") -> 
     resolution = tuple(raw.get("resolution", ()))
     if set(resolution) - set(params):
         raise ValueError(f"{decl_path}: resolution names unknown parameters {sorted(set(resolution) - set(params))}")
+    snapshot = raw.get("snapshot", {})
+    if snapshot and (snapshot.get("section_normal") not in ("x", "y", "z")
+                     or not 0 < snapshot.get("thickness_fraction", 0) <= 1):
+        raise ValueError(f"{decl_path}: snapshot needs section_normal x, y or z and thickness_fraction in (0, 1]")
     return SceneDeclaration(name, raw.get("summary", ""), folder / f"{name}.py", params,
                             raw.get("responses", {}), raw.get("series", {}), fidelity, raw.get("plots", {}),
-                            raw.get("maps", {}), resolution)
+                            raw.get("maps", {}), resolution, snapshot)

@@ -821,24 +821,44 @@ def _load_targets(source: str, base: Path, i: int, t: dict, responses: list[str]
 
 def _target_from_file(source: str, key: str, path: Path, column: str | None, where: dict,
                       scale: float) -> tuple[float, ...]:
-    import pandas as pd
+    """The numeric values of ``column`` in the rows of a lab CSV that match ``where`` (``#`` starts a comment)."""
+    import csv
 
     if not path.exists():
         raise StudyError(source, key + ".file", f"lab-data file {str(path)!r} does not exist.")
     if column is None:
         raise StudyError(source, key + ".column", "a target read from a file needs 'column'.")
     try:
-        frame = pd.read_csv(path, comment="#")
-    except Exception as exc:  # noqa: BLE001 - any unreadable CSV is a user error
+        with path.open(newline="") as fh:
+            lines = [line.split("#", 1)[0] for line in fh]
+        reader = csv.DictReader(line for line in lines if line.strip())
+        frame = list(reader)
+        columns = reader.fieldnames or []
+    except (OSError, UnicodeDecodeError, csv.Error) as exc:
         raise StudyError(source, key + ".file", f"cannot read {str(path)!r} as CSV: {exc}.") from None
-    if column not in frame.columns:
+    if column not in columns:
         raise StudyError(source, key + ".column", f"{column!r} is not a column of {path.name}. "
-                         f"Columns: {', '.join(map(str, frame.columns))}.")
+                         f"Columns: {', '.join(map(str, columns))}.")
     for col, value in where.items():
-        if col not in frame.columns:
+        if col not in columns:
             raise StudyError(source, f"{key}.where.{col}", f"{col!r} is not a column of {path.name}.")
-        frame = frame[frame[col].astype(str) == str(value)]
-    values = pd.to_numeric(frame[column], errors="coerce").dropna()
-    if values.empty:
+        frame = [row for row in frame if _same_cell(row[col], value)]
+    values = [v for v in (_number(row[column]) for row in frame) if v is not None]
+    if not values:
         raise StudyError(source, key, f"no numeric value of {column!r} in {path.name} matches {where}.")
-    return tuple(float(v) * scale for v in values)
+    return tuple(v * scale for v in values)
+
+
+def _number(text: str | None) -> float | None:
+    """A CSV cell as a finite number, None when it is not one (blank, text, nan)."""
+    try:
+        value = float(text)
+    except (TypeError, ValueError):
+        return None
+    return value if math.isfinite(value) else None
+
+
+def _same_cell(text: str | None, value) -> bool:
+    """Whether a CSV cell holds ``value``: the same text, or the same number ("3" and 3.0)."""
+    cell = (text or "").strip()
+    return cell == str(value) or (_number(cell) is not None and _number(cell) == _number(str(value)))

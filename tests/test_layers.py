@@ -1,5 +1,6 @@
 """Layers point one way: doe/ knows nothing of dem_cal; scenes import only YADE, numpy, stdlib and their helpers."""
 import ast
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -47,14 +48,41 @@ def test_the_cli_loads_no_heavy_library_before_a_command_needs_it():
 
 
 def test_check_answers_without_the_design_libraries_and_check_plans_builds_the_designs():
-    """`dem-cal check` validates a study without loading pydoe, scikit-learn, pymoo or matplotlib (the
-    part that costs seconds); `check --plans` builds the designs and counts the jobs."""
+    """`dem-cal check` validates a study, lab files included, without loading pydoe, scikit-learn, pymoo,
+    matplotlib or pandas (the part that costs seconds); `check --plans` builds the designs and counts the
+    jobs."""
     study = ROOT / "examples" / "brazilian_granite.yaml"
     probe = ("import sys\nfrom dem_cal.cli import main\nfor args in (['check', sys.argv[1]], ['check', '--plans', "
              "sys.argv[1]]):\n    try:\n        main(args)\n    except SystemExit as exc:\n        assert not exc.code\n"
-             "    print(sorted({m.split('.')[0] for m in sys.modules} & {'pydoe', 'sklearn', 'pymoo', 'matplotlib'}))")
+             "    print(sorted({m.split('.')[0] for m in sys.modules} & {'pydoe', 'sklearn', 'pymoo', 'matplotlib', "
+             "'pandas'}))")
     out = subprocess.run([sys.executable, "-c", probe, str(study)], capture_output=True, text=True)
     lines = out.stdout.splitlines()
     assert out.returncode == 0, out.stderr
     assert "valid (2 plans; planned after screening: rsm" in lines[0] and lines[1] == "[]"
     assert "valid (1 plans, 9 jobs; planned after screening: rsm)" in lines[2] and lines[3] == "['pydoe']"
+
+
+def test_status_of_a_planned_study_answers_without_pandas(tmp_path, fault_scenes):
+    """`dem-cal status` reads the store and prints the jobs without loading pandas or the design libraries;
+    its JSON holds one record per job."""
+    from conftest import write_study
+    from dem_cal import load_study, plan
+
+    data = {"name": "quick", "scene": "faulty", "fidelity": "test",
+            "factors": [{"name": "x", "low": -1.0, "high": 1.0, "unit": "m"}],
+            "plans": [{"name": "p", "design": "full_factorial", "levels": 3}]}
+    path = write_study(tmp_path, data)
+    plan(load_study(path))
+    probe = ("import sys, json\nfrom dem_cal.cli import main\nfor args in (['status', sys.argv[1]], "
+             "['status', '--json', sys.argv[1]]):\n    try:\n        main(args)\n    except SystemExit as exc:\n"
+             "        assert not exc.code\n"
+             "print(sorted({m.split('.')[0] for m in sys.modules} & {'pandas', 'pydoe', 'sklearn', 'pymoo'}))")
+    out = subprocess.run([sys.executable, "-c", probe, str(path)], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    lines = out.stdout.splitlines()
+    assert lines[0].startswith("pending: 3") and lines[-1] == "[]"
+    table = lines[1:5]
+    assert table[0].split()[:4] == ["plan", "point", "condition", "replicate"] and len(lines[1:5]) == 4
+    runs = json.loads("\n".join(lines[5:-1]))["runs"]
+    assert [r["status"] for r in runs] == ["pending"] * 3 and sorted(r["x"] for r in runs) == [-1.0, 0.0, 1.0]

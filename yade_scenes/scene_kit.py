@@ -185,20 +185,35 @@ def particle_state():
     return bonder.particle_state() if bonder is not None else ({}, {})
 
 
-PARTICLE_COLUMNS = ["x_m", "y_m", "z_m", "radius_m", "fragment", "broken_bonds", "clump"]
+PARTICLE_COLUMNS = ["x_m", "y_m", "z_m", "radius_m", "fragment", "broken_bonds", "clump", "piece_size_m"]
 
 
 def record_particles(ctx):
-    """The final state of every sphere as the ``particles`` series: what the report draws of a run."""
+    """The final state of every sphere as the ``particles`` series: what the report draws of a run.
+
+    ``piece_size_m`` is the volume-equivalent diameter of the piece the sphere belongs to: its fragment
+    (the fragment's mass over the rock's density), its clump (the clump's mass over its spheres'
+    density), or the sphere itself.
+    """
     from yade.wrapper import Sphere
 
     fragment, broken = particle_state()
-    rows = []
-    for b in O.bodies:
-        if b is None or not isinstance(b.shape, Sphere):
-            continue
-        p = b.state.pos
-        rows.append((p[0], p[1], p[2], b.shape.radius, fragment.get(b.id, -1), broken.get(b.id, 0), b.clumpId))
+    bonder = getattr(__main__, "dem_cal_bonder", None)
+    spheres = [b for b in O.bodies if b is not None and isinstance(b.shape, Sphere)]
+    fragment_mass = {}
+    for b in spheres:
+        if fragment.get(b.id, -1) >= 0:
+            fragment_mass[fragment[b.id]] = fragment_mass.get(fragment[b.id], 0.0) + b.state.mass
+
+    def piece_size(b):
+        if fragment.get(b.id, -1) >= 0:
+            return (6.0 * fragment_mass[fragment[b.id]] / (math.pi * bonder.props["density"])) ** (1.0 / 3.0)
+        if b.clumpId >= 0 and b.clumpId != b.id:
+            return (6.0 * O.bodies[b.clumpId].state.mass / (math.pi * b.material.density)) ** (1.0 / 3.0)
+        return 2.0 * b.shape.radius
+
+    rows = [(b.state.pos[0], b.state.pos[1], b.state.pos[2], b.shape.radius, fragment.get(b.id, -1),
+             broken.get(b.id, 0), b.clumpId, piece_size(b)) for b in spheres]
     if rows:
         ctx.add_series("particles", PARTICLE_COLUMNS, rows)
 
