@@ -1,6 +1,7 @@
 """Shared fixtures: study files written into temporary folders, and a scenes folder with faults."""
 from __future__ import annotations
 
+import functools
 import os
 import shutil
 import subprocess
@@ -16,6 +17,7 @@ FAULTS = Path(__file__).resolve().parent / "fault_scenes"
 DEM_CAL = [sys.executable, "-m", "dem_cal.cli"]
 
 
+@functools.lru_cache(maxsize=1)
 def yade_available() -> bool:
     probe = "import sys,glob; sys.path[:0]=glob.glob('/usr/lib/*/yade*/py'); import yade"
     try:
@@ -24,7 +26,9 @@ def yade_available() -> bool:
         return False
 
 
-requires_yade = pytest.mark.skipif(not yade_available(), reason="Debian's yade package is not installed")
+# A test that runs YADE is marked `yade` (deselect the tier with -m "not yade"); without Debian's yade
+# package it is skipped (pytest_runtest_setup).  The fault-injection scene runs without YADE.
+requires_yade = pytest.mark.yade
 
 
 def write_study(folder: Path, data: dict, name: str = "study.yaml") -> Path:
@@ -74,7 +78,9 @@ def pytest_collection_modifyitems(items) -> None:
 
 
 def pytest_runtest_setup(item) -> None:
-    """The orchestration worker yields the cores to the YADE runs (nice 10, for it and what it starts): the
-    YADE tests are the suite's critical path."""
+    """A `yade` test is skipped without Debian's yade.  The orchestration worker yields the cores to the
+    YADE runs (nice 10, for it and what it starts): the YADE tests are the suite's critical path."""
+    if item.get_closest_marker("yade") and not yade_available():
+        pytest.skip("Debian's yade package is not installed")
     if os.environ.get("PYTEST_XDIST_WORKER") and not item.get_closest_marker("yade") and os.nice(0) < 10:
         os.nice(10 - os.nice(0))

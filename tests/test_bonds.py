@@ -23,7 +23,6 @@ def pair():
 
 
 @requires_yade
-@pytest.mark.yade
 @pytest.mark.parametrize("case", ["pull", "shear", "bending", "twist"])
 def test_the_moment_bond_breaks_at_the_load_its_criterion_predicts(pair, case):
     got = pair["moment"][case]
@@ -34,7 +33,6 @@ def test_the_moment_bond_breaks_at_the_load_its_criterion_predicts(pair, case):
 
 
 @requires_yade
-@pytest.mark.yade
 def test_the_jcfpm_bond_breaks_in_a_pure_pull_at_its_strength(pair):
     got = pair["jcfpm"]["pull"]
     assert got["broken"] and got["tension_breaks"] == 1
@@ -42,7 +40,6 @@ def test_the_jcfpm_bond_breaks_in_a_pure_pull_at_its_strength(pair):
 
 
 @requires_yade
-@pytest.mark.yade
 @pytest.mark.parametrize("model", bonds.BOND_MODELS)
 def test_a_bond_made_across_a_gap_carries_no_force_at_rest(pair, model):
     got = pair[model]["gap"]
@@ -51,7 +48,6 @@ def test_a_bond_made_across_a_gap_carries_no_force_at_rest(pair, model):
 
 
 @requires_yade
-@pytest.mark.yade
 @pytest.mark.parametrize("model", bonds.BOND_MODELS)
 def test_spheres_whose_bond_broke_rebound_with_the_set_restitution(pair, model):
     got = pair[model]["restitution"]

@@ -10,7 +10,7 @@ from conftest import brazilian_study, requires_yade, write_study
 from dem_cal import load_study, results_frame, run
 from dem_cal.batch import run_dir_of
 
-pytestmark = [requires_yade, pytest.mark.yade]
+pytestmark = requires_yade
 
 
 @pytest.fixture(scope="module")

@@ -12,7 +12,7 @@ from conftest import ROOT, SCENES, requires_yade
 from dem_cal.cards import CARD_FORMAT, CARD_VERSION, scene_record
 from dem_cal.scenes import load_scene
 
-pytestmark = [requires_yade, pytest.mark.yade]
+pytestmark = requires_yade
 
 
 def card_file(folder: Path, **values) -> Path:

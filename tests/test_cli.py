@@ -6,9 +6,8 @@ import subprocess
 import pandas as pd
 import pytest
 
-from conftest import DEM_CAL, requires_yade, write_study
+from conftest import DEM_CAL, write_study
 
-pytestmark = requires_yade
 
 COMMANDS = ["plan", "run", "status", "export", "all", "scenes", "try", "schema", "check", "screen", "fit",
             "calibrate", "validate", "report"]

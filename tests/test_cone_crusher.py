@@ -32,7 +32,6 @@ def test_slope_of_a_line_and_of_too_little():
 
 
 @requires_yade
-@pytest.mark.yade
 @pytest.mark.parametrize("name, text, words", [
     ("concave.csv", "r_m,z_m\n0.116,-0.005\n0.106,oops\n", "concave.csv line 3: not numbers"),
     ("concave.stl", "solid c\nfacet normal 0 0 1\nouter loop\nvertex 0.1 0 0\nvertex 0 0.12 0\nvertex 0 0 0.1\n"
@@ -62,7 +61,6 @@ def short_run(tmp_path_factory):
 
 
 @requires_yade
-@pytest.mark.yade
 def test_the_mantle_yade_moves_keeps_the_close_and_open_side_settings(short_run):
     out = short_run
     assert out["status"] == "ok", out.get("reason")
@@ -84,7 +82,6 @@ def test_the_mantle_yade_moves_keeps_the_close_and_open_side_settings(short_run)
 
 
 @requires_yade
-@pytest.mark.yade
 def test_a_short_run_feeds_crushes_and_discharges_fragments(short_run):
     out = short_run
     assert out["status"] == "ok", out.get("reason")
@@ -116,14 +113,12 @@ def test_a_short_run_feeds_crushes_and_discharges_fragments(short_run):
 
 
 @requires_yade
-@pytest.mark.yade
 def test_the_mantle_force_beats_at_the_eccentric_frequency(short_run):
     r = short_run["responses"]
     assert r["pressure_frequency_Hz"] == pytest.approx(ECCENTRIC_HZ, rel=0.15)
 
 
 @requires_yade
-@pytest.mark.yade
 def test_a_free_mantle_spins_by_the_rocks_torque_and_yade_turns_it_so(short_run):
     out = short_run
     assert out["status"] == "ok", out.get("reason")

@@ -11,7 +11,7 @@ import pytest
 
 from conftest import DEM_CAL, brazilian_study, requires_yade, write_study
 
-pytestmark = [requires_yade, pytest.mark.yade]
+pytestmark = requires_yade
 
 
 def free_port() -> int:

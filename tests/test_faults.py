@@ -1,7 +1,7 @@
 """Fault injection into the orchestration: every failing run is recorded with its class, the batch goes on.
 
-The scene here is ``fault_scenes/faulty.py``, run by YADE's Python through the real
-scene_kit; it simulates nothing and claims no physics.
+The scene here is ``fault_scenes/faulty.py``, run by Debian's python3 through the real
+scene_kit; it simulates nothing and claims no physics, and needs YADE only for its NaN body (mode 4).
 """
 import json
 import os
@@ -16,8 +16,6 @@ from dem_cal import load_study, run, status
 from dem_cal.runner import execute_run, write_params
 from dem_cal.scenes import load_scene
 
-pytestmark = requires_yade
-
 
 def one_run(tmp_path, mode, timeout_s=60.0, sleep_s=0.0):
     scene = load_scene("faulty")
@@ -31,7 +29,7 @@ def one_run(tmp_path, mode, timeout_s=60.0, sleep_s=0.0):
     (0, None, None),
     (1, "scene_error", "injected scene error"),
     (2, "crash", "signal 6"),
-    (4, "exploded", "non-finite"),
+    pytest.param(4, "exploded", "non-finite", marks=requires_yade),
     (5, "bad_result", "unreadable"),
     (6, "no_breakage", "never failed"),
 ])
@@ -57,6 +55,7 @@ def test_a_hung_run_is_killed_with_its_whole_process_tree(tmp_path, fault_scenes
     assert not alive, f"the run's grandchild ({grandchild.parent}) is left running"
 
 
+@requires_yade
 def test_batch_goes_on_and_records_failures(tmp_path, fault_scenes):
     data = {"name": "faults", "scene": "faulty", "fidelity": "test",
             "factors": [{"name": "x", "low": -1.0, "high": 1.0, "unit": "m"}],

@@ -121,7 +121,6 @@ def test_wall_rebound_keeps_the_largest_distance_back_within_the_window():
 
 
 @requires_yade
-@pytest.mark.yade
 def test_clump_mass_and_inertia_in_yade_match_the_analytic_values(tmp_path):
     cases, refs = [], []
     for c in (1.0, 0.5):
@@ -165,7 +164,6 @@ def friction_pair(tmp_path_factory):
 
 
 @requires_yade
-@pytest.mark.yade
 def test_mass_flow_is_steady_and_falls_when_friction_rises(friction_pair):
     import pandas as pd
 
@@ -187,7 +185,6 @@ def test_mass_flow_is_steady_and_falls_when_friction_rises(friction_pair):
 
 
 @requires_yade
-@pytest.mark.yade
 def test_repose_estimators_agree_on_a_real_settled_bed(friction_pair):
     for result in friction_pair.values():
         sig, lin = result["responses"]["repose_angle_rad"], result["responses"]["repose_angle_linear_rad"]

@@ -13,7 +13,7 @@ import pytest
 
 from conftest import DEM_CAL, SCENES, requires_yade, write_study
 
-pytestmark = [requires_yade, pytest.mark.yade]
+pytestmark = requires_yade
 
 
 def faulty_study(name, n=16, sleep_s=0.3, **extra):

@@ -132,7 +132,6 @@ def short_run(tmp_path_factory):
 
 
 @requires_yade
-@pytest.mark.yade
 def test_a_short_run_opens_the_floating_roll_and_passes_material(short_run):
     out = short_run
     assert out["status"] == "ok", out.get("reason")
@@ -156,7 +155,6 @@ def test_a_short_run_opens_the_floating_roll_and_passes_material(short_run):
 
 
 @requires_yade
-@pytest.mark.yade
 def test_the_pressure_map_of_a_real_run_adds_up_to_the_roll_force(short_run):
     import json
 
@@ -174,7 +172,6 @@ def test_the_pressure_map_of_a_real_run_adds_up_to_the_roll_force(short_run):
 
 
 @requires_yade
-@pytest.mark.yade
 @pytest.mark.slow
 def test_breakable_rocks_break_in_the_nip(tmp_path):
     from dem_cal.trying import try_scene
@@ -189,7 +186,6 @@ def test_breakable_rocks_break_in_the_nip(tmp_path):
 
 
 @requires_yade
-@pytest.mark.yade
 def test_the_conical_damage_contact_crushes_where_hertz_stays_elastic():
     """A rock sphere of the scene's material pressed 0.2 mm onto a roll facet and back: Hertz-Mindlin gives
     the overlap back; the conical damage model keeps most of it (the asperity crushed) at a lower force."""
@@ -209,7 +205,6 @@ def test_the_conical_damage_contact_crushes_where_hertz_stays_elastic():
 
 
 @requires_yade
-@pytest.mark.yade
 @pytest.mark.slow
 def test_a_short_run_with_conical_damage_contacts_passes_material(tmp_path):
     from dem_cal.trying import try_scene

@@ -99,7 +99,6 @@ def test_triangle_distances_inside_beyond_an_edge_and_beyond_a_corner():
 
 
 @requires_yade
-@pytest.mark.yade
 @pytest.mark.parametrize("model", ["jcfpm", "moment"])
 def test_host_replacement_bonds_each_meta_particle_to_itself_only(tmp_path, model):
     out = subprocess.run(["/usr/bin/python3", str(ROOT / "tests" / "yade_checks" / "meta_particle_hosts.py"),
@@ -145,7 +144,6 @@ def weak_and_strong(tmp_path_factory):
 
 
 @requires_yade
-@pytest.mark.yade
 def test_a_compression_run_breaks_the_rocks_and_reports_finite_forces(weak_and_strong):
     out = weak_and_strong["strong"]
     assert out["status"] == "ok", out.get("reason")
@@ -172,7 +170,6 @@ def test_a_compression_run_breaks_the_rocks_and_reports_finite_forces(weak_and_s
 
 
 @requires_yade
-@pytest.mark.yade
 def test_stronger_bonds_give_higher_break_forces(weak_and_strong):
     weak, strong = (weak_and_strong[k]["responses"] for k in ("weak", "strong"))
     assert strong["median_break_force_N"] > 1.3 * weak["median_break_force_N"]
@@ -195,7 +192,6 @@ def one_rock_both_bonds(tmp_path_factory):
 
 
 @requires_yade
-@pytest.mark.yade
 def test_a_rock_with_moment_bonds_splits_into_major_fragments(one_rock_both_bonds):
     moment = one_rock_both_bonds["moment"]
     assert moment["status"] == "ok", moment.get("reason")
@@ -246,7 +242,6 @@ def test_choice_parameters_are_checked_and_cannot_be_factors(tmp_path):
 
 
 @requires_yade
-@pytest.mark.yade
 def test_a_single_particle_study_goes_from_plan_to_a_report_with_the_size_effect(tmp_path):
     from conftest import DEM_CAL, write_study
 

@@ -8,7 +8,7 @@ import pytest
 from conftest import DEM_CAL, requires_yade, write_study
 import subprocess
 
-pytestmark = [requires_yade, pytest.mark.yade, pytest.mark.slow]
+pytestmark = [requires_yade, pytest.mark.slow]
 
 STUDY = {
     "name": "e2e", "scene": "brazilian", "fidelity": "test",

@@ -5,12 +5,10 @@ import sqlite3
 import subprocess
 import time
 
-import pytest
-
 from conftest import DEM_CAL, brazilian_study, requires_yade, write_study
 from dem_cal import load_study, results_frame
 
-pytestmark = [requires_yade, pytest.mark.yade]
+pytestmark = requires_yade
 
 
 def finished(runs_dir):

@@ -5,14 +5,13 @@ import dataclasses
 import numpy as np
 import pytest
 
-from conftest import requires_yade, write_study
+from conftest import write_study
 from dem_cal import load_study, run
 from dem_cal.analysis import fit
 from dem_cal.calibration import calibrate, validate
 from dem_cal.errors import QualityGateError
 from dem_cal.report import report
 
-pytestmark = requires_yade
 
 
 def study(tmp_path, terms):

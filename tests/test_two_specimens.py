@@ -67,7 +67,6 @@ def test_a_test_that_cannot_measure_or_take_a_value_is_refused_by_name(tmp_path,
 
 
 @requires_yade
-@pytest.mark.yade
 def test_a_disc_and_a_cylinder_calibrate_together_and_both_are_verified(tmp_path):
     """The whole method on two tests: plan -> runs -> fit -> calibrate -> verification -> a sequential round
     -> report (resuming a study is tests/test_resume.py's)."""

@@ -6,7 +6,7 @@ import pytest
 from conftest import requires_yade, write_study
 from dem_cal import load_study, results_frame, run
 
-pytestmark = [requires_yade, pytest.mark.yade]
+pytestmark = requires_yade
 
 
 def ucs_study(**overrides) -> dict:

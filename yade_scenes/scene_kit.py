@@ -7,9 +7,11 @@ health checks (NaN, bodies leaving the domain, impossible speeds), a cache for
 expensive packings, and the atomic ``result.json`` / ``series.csv`` writing of
 the run-directory contract (docs/running.md).
 
-This module runs only inside YADE's Python (Debian's ``/usr/bin/python3`` with
+This module runs inside YADE's Python (Debian's ``/usr/bin/python3`` with
 YADE's module folder on ``sys.path``, or the ``yade`` launcher).  It imports
-only the standard library, numpy and YADE.
+only the standard library, numpy and YADE, and YADE only when a scene first
+asks for ``O`` (``from scene_kit import O``): a scene that simulates nothing
+(the tests' fault-injection scene) runs without it.
 """
 import glob
 import hashlib
@@ -42,18 +44,36 @@ def _make_yade_importable():
 _make_yade_importable()
 
 import numpy as np  # noqa: E402
-import yade  # noqa: E402
-import yade.config  # noqa: E402
-from yade.wrapper import Omega  # noqa: E402
 
-O = Omega()
-
-# PyRunner commands (YADE's own helpers use them) run in __main__'s namespace,
-# which the yade launcher fills and plain python3 does not.
 import __main__  # noqa: E402
 
-__main__.yade = yade
-__main__.O = O
+_omega = None
+
+
+def omega():
+    """YADE's ``Omega``, importing YADE on the first call.
+
+    PyRunner commands (YADE's own helpers use them) run in ``__main__``'s
+    namespace, which the yade launcher fills and plain python3 does not: it
+    gets ``yade`` and ``O`` here.
+    """
+    global _omega
+    if _omega is None:
+        import yade
+        from yade.wrapper import Omega
+
+        _omega = Omega()
+        __main__.yade = yade
+        __main__.O = _omega
+    return _omega
+
+
+def __getattr__(name):
+    """``scene_kit.O`` and ``from scene_kit import O``: YADE's Omega (imported then)."""
+    if name == "O":
+        return omega()
+    raise AttributeError("module 'scene_kit' has no attribute %r" % name)
+
 
 RESULT_FILE = "result.json"
 PARAMS_FILE = "params.json"
@@ -172,6 +192,7 @@ def advance(steps):
     ``O.run(n, True)`` costs about 40 ms per call in its wait loop (measured
     here), so a scene that samples every few dozen steps calls ``O.step()``.
     """
+    O = omega()
     step = O.step
     for _ in range(steps):
         step()
@@ -197,6 +218,7 @@ def record_particles(ctx):
     """
     from yade.wrapper import Sphere
 
+    O = omega()
     fragment, broken = particle_state()
     bonder = getattr(__main__, "dem_cal_bonder", None)
     spheres = [b for b in O.bodies if b is not None and isinstance(b.shape, Sphere)]
@@ -241,6 +263,7 @@ class VtkFrames:
         import yade.export
         from yade.wrapper import Facet, Sphere
 
+        O = omega()
         fragment, broken = particle_state()
         yade.export.dem_cal_fields = {"fragment": fragment, "broken": broken}  # the exporter evaluates in its module
         n = len(self.frames)
@@ -281,6 +304,7 @@ def check_health(domain_min, domain_max, max_speed_m_s):
     YADE's release build has no NaN checks (docs/yade_notes.md): call this every few
     hundred steps.
     """
+    O = omega()
     lo = np.asarray(domain_min, dtype=float)
     hi = np.asarray(domain_max, dtype=float)
     for b in O.bodies:
@@ -350,7 +374,8 @@ def main(simulate):
         out = simulate(ctx)
         responses = out.get("responses", {})
         diagnostics = out.get("diagnostics", {})
-        record_particles(ctx)
+        if _omega is not None:
+            record_particles(ctx)
         if _vtk is not None:
             _vtk.write()
     except SceneFailure as e:
@@ -361,13 +386,14 @@ def main(simulate):
     t_io = time.perf_counter()
     files = _write_series(run_dir, ctx.series)
     ctx.timings["io_s"] = time.perf_counter() - t_io
+    if _omega is not None:  # a scene that never asked for YADE has no steps to report
+        import yade.config
+
+        diagnostics.update({"steps": int(_omega.iter), "dt_s": float(_omega.dt),
+                            "simulated_time_s": float(_omega.time), "yade_version": str(yade.config.version)})
     diagnostics.update({
-        "steps": int(O.iter),
-        "dt_s": float(O.dt),
-        "simulated_time_s": float(O.time),
         "wall_time_s": time.perf_counter() - t0,
         "timings_s": ctx.timings,
-        "yade_version": str(yade.config.version),
         "threads": threads,
         "pid": os.getpid(),
     })

@@ -1,7 +1,7 @@
 """A scene that misbehaves on request, to inject faults into the orchestration.
 
-It runs in YADE's Python through the real scene_kit (copied beside it by the
-tests) but simulates nothing: ``mode`` picks the fault; ``noise_m2`` adds a
+It runs in Debian's python3 through the real scene_kit (copied beside it by the
+tests) but simulates nothing, so YADE is imported only by mode 4 (a NaN body): ``mode`` picks the fault; ``noise_m2`` adds a
 seeded normal scatter to y (a stand-in for the seed scatter of a packing), ``offset_m2`` a second
 factor y depends on (y = x^2 + offset).  Not a physics test.
 """
@@ -12,9 +12,7 @@ import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(sys.argv[0])))  # the yade launcher sets __file__ to itself
 import scene_kit  # noqa: E402
-from scene_kit import O, SceneFailure  # noqa: E402
-
-from yade import utils  # noqa: E402
+from scene_kit import SceneFailure  # noqa: E402
 
 
 def simulate(ctx):
@@ -28,7 +26,10 @@ def simulate(ctx):
         # a grandchild that must die with the run; its pid is left for the test to look up
         os.system("sleep 600 & echo $! > %s" % os.path.join(ctx.run_dir, "grandchild.pid"))
         time.sleep(600)
-    if mode == 4:
+    if mode == 4:  # the only mode that needs YADE
+        from yade import utils
+
+        O = scene_kit.O
         O.bodies.append(utils.sphere((0, 0, 0), 0.01))
         O.bodies[0].state.vel = (float("nan"), 0, 0)
         scene_kit.check_health((-1, -1, -1), (1, 1, 1), 100.0)
