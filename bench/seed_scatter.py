@@ -65,15 +65,17 @@ def spread(values: list) -> tuple[float, float, int]:
     return float(v.mean()), float(v.std(ddof=1) / abs(v.mean())), len(v)
 
 
-def strength_ratios(runs: list[dict]) -> dict[str, float]:
-    """Mean UCS over mean Brazilian tensile strength per bond model, both at their `default` level rows."""
+def strength_ratios(runs: list[dict]) -> dict[tuple[str, str], tuple[float, float, int, int]]:
+    """Per (bond model, row) run on both specimens: mean UCS over mean Brazilian tensile strength, the
+    ratio's coefficient of variation from the two means' standard errors, and the seeds of each."""
     out = {}
-    for model in sorted({r["model"] for r in runs}):
-        ucs, _, _ = spread([r["responses"]["ucs_Pa"] for r in runs if r["status"] == "ok" and r["scene"] == "ucs"
-                            and r["model"] == model and r["row"] == "default"])
-        bts, _, _ = spread([r["responses"]["tensile_strength_Pa"] for r in runs if r["status"] == "ok" and
-                            r["scene"] == "brazilian" and r["model"] == model and r["row"] == "default"])
-        out[model] = ucs / bts
+    for model, row in sorted({(r["model"], r["row"]) for r in runs}):
+        ucs, cv_u, n_u = spread([r["responses"]["ucs_Pa"] for r in runs if r["status"] == "ok"
+                                 and r["scene"] == "ucs" and (r["model"], r["row"]) == (model, row)])
+        bts, cv_b, n_b = spread([r["responses"]["tensile_strength_Pa"] for r in runs if r["status"] == "ok"
+                                 and r["scene"] == "brazilian" and (r["model"], r["row"]) == (model, row)])
+        if n_u and n_b and row != "test":
+            out[model, row] = ucs / bts, float(np.hypot(cv_u / np.sqrt(n_u), cv_b / np.sqrt(n_b))), n_u, n_b
     return out
 
 
@@ -116,8 +118,10 @@ def render(data: dict) -> None:
                          f"{parts:.0f} | " + " | ".join(cells) + f" | {wall:.0f} | {sel[0]['commit']} |")
         failed = [r for r in mine if r["status"] != "ok"]
         if scene == "ucs":
-            lines += ["", "UCS/BTS at the `default` level, same micro-parameters: " + ", ".join(
-                f"{model} {ratio:.2f}" for model, ratio in strength_ratios(runs).items()) + "."]
+            lines += ["", "UCS/BTS, the same micro-parameters on both specimens (mean UCS over mean σt; ± from "
+                      "the standard errors of the two means; seeds of each): " + "; ".join(
+                          f"{model} {row} {ratio:.2f} ± {ratio * cv:.2f} ({n_u}/{n_b})"
+                          for (model, row), (ratio, cv, n_u, n_b) in strength_ratios(runs).items()) + "."]
         lines += [""] + [f"- {r['model']} {r['row']} seed {r['seed']} failed: {r['reason']}" for r in failed] + [""]
     write_page(PAGE, lines)
 

@@ -27,7 +27,7 @@ from dem_cal.errors import StageOrderError
 from dem_cal.results import results_frame
 from dem_cal.store import Store
 from dem_cal.study import Study, is_screening
-from surrogates import PolynomialSurface, sobol_indices, standard_terms
+from surrogates import PolynomialSurface, pure_error, sobol_indices, standard_terms
 
 WALL_TIME = "wall_time_s"
 MIN_ANOVA_DOF = 3  # below this, t-tests have too little power: Lenth's method instead
@@ -194,13 +194,8 @@ def _q2(y: np.ndarray, y_cv: np.ndarray) -> float:
 
 def lack_of_fit(X: np.ndarray, y: np.ndarray, fitted: np.ndarray, n_params: int) -> dict | None:
     """F test of lack of fit against pure error from replicated points (None without replicates)."""
-    keys = [tuple(np.round(row, 9)) for row in X]
-    groups: dict = {}
-    for key, value in zip(keys, y):
-        groups.setdefault(key, []).append(value)
-    ss_pe = sum(((np.array(v) - np.mean(v)) ** 2).sum() for v in groups.values())
-    df_pe = len(y) - len(groups)
-    df_lof = len(groups) - n_params
+    ss_pe, df_pe = pure_error(X, y)
+    df_lof = len({tuple(row) for row in np.round(X, 9)}) - n_params
     if df_pe <= 0 or df_lof <= 0 or ss_pe <= 0:
         return None
     ss_lof = float(((y - fitted) ** 2).sum()) - ss_pe
@@ -219,6 +214,7 @@ def quality(s: Surrogate, folds: int) -> dict:
         out.update({"terms": m.term_names_, "coef": m.coef_.tolist(), "stderr": m.stderr_.tolist(),
                     "p_values": m.p_values_.tolist(), "r2": m.r2_, "adj_r2": m.adj_r2_, "q2": m.q2_natural_,
                     "transform": m.response_transform or "none", "rmse": m.rmse_,
+                    "pure_error_sigma": m.pure_error_sigma_, "pure_error_dof": m.pure_error_dof_,
                     "lack_of_fit": lack_of_fit(s.X, scale(s.y), scale(m.predict(s.X)), len(m.terms_))})
         k = min(folds, n)
         if n - n // k > len(m.terms_):

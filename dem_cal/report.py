@@ -321,6 +321,14 @@ def _scene_curves(fig_set: _Figures, study: Study, plots: dict, rows: pd.DataFra
         plt.close(fig)
 
 
+def _pure_error_text(m: dict) -> str:
+    """The scatter between replicated runs as the fit stored it: a CV on ln y, else in the response's unit."""
+    sigma, dof = m.get("pure_error_sigma"), m.get("pure_error_dof") or 0
+    if sigma is None or dof < 1 or not np.isfinite(sigma):
+        return "-"
+    return f"{100 * sigma:.1f} % ({dof})" if m.get("transform") == "log" else f"{sigma:.3g} ({dof})"
+
+
 SNAPSHOT_FRAGMENT_COLOURS = 12  # up to this many fragments are told apart by colour; more are coloured by size
 
 
@@ -662,7 +670,8 @@ def report(study: Study) -> Path:
                                  "R2": m.get("r2"), "adj R2": m.get("adj_r2"), "Q2": m.get("q2"),
                                  "RMSE": m.get("rmse"), "CV RMSE": m.get("cv_rmse"),
                                  "Kriging Q2": m.get("kriging_q2"),
-                                 "lack-of-fit p": (m.get("lack_of_fit") or {}).get("p_value")}
+                                 "lack-of-fit p": (m.get("lack_of_fit") or {}).get("p_value"),
+                                 "run scatter (pure error, dof)": _pure_error_text(m)}
                                 for k, m in fitted["models"].items()])
         blocks = [_table(quality)]
         sobol = pd.DataFrame([{"model": k, **{f"S1 {f}": v for f, v in m["sobol"].get("S1", {}).items()},

@@ -38,9 +38,14 @@ plans:
   - {name: rsm, design: box_behnken, center: 2}
 
 seed: 7
+design_seeds: 4                # the design points spread over the four sets of rocks the verification runs (seeds
+                               # 7-10): a run is a draw of six rocks, and the surrogates see that scatter as noise
 executor: {kind: local, jobs: 2, threads_per_job: 1, timeout_s: 1800, retries: 1}
 surrogate: {kind: polynomial, terms: quadratic, selection: backward, q2_threshold: 0.3}
-calibration: {verify: [min_f1], replicates: 2}
+calibration:
+  verify: [max_probability]    # the point most likely to verify congruent, given the scatter between draws of rocks
+  replicates: 4                # verified on the mean of four draws of six rocks per size class
+  budget: 12                   # while not congruent, one sequential round: 2 points x 2 classes + 8 verification runs
 report: {size_effect: {size: size_m, response: median_break_force_N}}
 
 targets:

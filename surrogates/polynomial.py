@@ -86,6 +86,16 @@ def _contains(big: Term, small: Term) -> bool:
     return True
 
 
+def pure_error(X: np.ndarray, y: np.ndarray) -> tuple[float, int]:
+    """(sum of squares, degrees of freedom) of y about the mean of its replicated rows of X: the scatter
+    between runs at one point (seeds), whatever the model."""
+    groups: dict = {}
+    for key, value in zip(map(tuple, np.round(np.asarray(X, float), 9)), np.asarray(y, float)):
+        groups.setdefault(key, []).append(value)
+    ss = float(sum(((np.array(v) - np.mean(v)) ** 2).sum() for v in groups.values()))
+    return ss, len(y) - len(groups)
+
+
 class PolynomialSurface(RegressorMixin, BaseEstimator):
     """Least-squares polynomial in coded factors with the statistics of response-surface methodology."""
 
@@ -147,6 +157,8 @@ class PolynomialSurface(RegressorMixin, BaseEstimator):
                 self._fit_terms(X, y, kept)
                 break
         self.term_names_ = [term_name(t, names) for t in self.terms_]
+        ss_pe, self.pure_error_dof_ = pure_error(X, y)
+        self.pure_error_sigma_ = float(np.sqrt(ss_pe / self.pure_error_dof_)) if self.pure_error_dof_ > 0 else np.nan
         with np.errstate(divide="ignore", invalid="ignore"):
             loo = y - (y - design_matrix(X, self.terms_) @ self.coef_) / np.clip(1 - self.leverage_, 1e-12, None)
         self.loo_prediction_ = self._back(loo)
@@ -206,14 +218,23 @@ class PolynomialSurface(RegressorMixin, BaseEstimator):
 
     def predict_std(self, X, replicates: int | None = None) -> tuple[np.ndarray, np.ndarray]:
         """(mean, standard deviation) of the prediction on the model's scale (ln y with the log transform):
-        of the fitted mean, or with ``replicates`` of the mean of that many new runs (their own scatter, the
-        residual sigma, over sqrt(replicates) added).  The residual degrees of freedom (``dof_resid_``)
-        make it a t variable."""
+        of the fitted mean, or with ``replicates`` of the mean of that many new runs.  A new mean adds the
+        runs' own scatter over sqrt(replicates) and the model's lack of fit, which replicates do not
+        average away: with two or more degrees of freedom of pure error (replicated points) the scatter is
+        the pure error and the lack of fit what the residual variance holds beyond it; without, the whole
+        residual variance counts as scatter.  The residual degrees of freedom (``dof_resid_``) make it a t
+        variable."""
         check_is_fitted(self, "coef_")
         X = validate_data(self, X, reset=False)
         A = design_matrix(X, self.terms_)
-        h = np.einsum("ij,jk,ik->i", A, self._xtx_inv, A)
-        return A @ self.coef_, self.sigma_ * np.sqrt(h + (1.0 / replicates if replicates else 0.0))
+        var = self.sigma_ ** 2 * np.einsum("ij,jk,ik->i", A, self._xtx_inv, A)
+        if replicates:
+            if self.pure_error_dof_ >= 2:
+                scatter = self.pure_error_sigma_ ** 2
+                var = var + max(0.0, self.sigma_ ** 2 - scatter) + scatter / replicates
+            else:
+                var = var + self.sigma_ ** 2 / replicates
+        return A @ self.coef_, np.sqrt(var)
 
     def predict_interval(self, X, level: float = 0.95) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Prediction and the ``level`` prediction interval of a new observation: (mean, low, high), on

@@ -54,7 +54,8 @@ def test_calibrate_validate_and_report(tmp_path, fault_scenes):
 
 def test_the_robust_pick_is_the_most_likely_to_verify_and_says_how_likely(tmp_path, fault_scenes):
     """y = x^2 + N(0, 0.2^2) per run, three seeds a point: the probability at each pick is what the fit's
-    residual sigma, leverage and the verification's three replicates give (recomputed here), the robust pick
+    residual sigma, its pure error (the scatter between the seeds of a point), leverage and the
+    verification's three replicates give (recomputed here), the robust pick
     beats every other pick on it, and an unreachable target leaves every pick improbable."""
     st = load_study(write_study(tmp_path, {
         "name": "noisy", "scene": "faulty", "factors": [{"name": "x", "low": 0.0, "high": 2.0, "unit": "m"}],
@@ -79,10 +80,12 @@ def test_the_robust_pick_is_the_most_likely_to_verify_and_says_how_likely(tmp_pa
     A = np.column_stack([np.ones_like(frame_x), frame_x, frame_x ** 2])
     resid = obj.models[("y", "c0")].y - s.predict(obj.models[("y", "c0")].X)
     sigma = np.sqrt(resid @ resid / (len(resid) - 3))
+    runs = obj.models[("y", "c0")].y.reshape(5, 3)  # the runs in design order, three seeds a point
+    scatter = ((runs - runs.mean(axis=1, keepdims=True)) ** 2).sum() / (15 - 5)
     for p in picks.values():
         x = p["coded"]["x"]
         a = np.array([1.0, x, x * x])
-        sd = sigma * np.sqrt(a @ np.linalg.inv(A.T @ A) @ a + 1 / 3)
+        sd = np.sqrt(sigma ** 2 * a @ np.linalg.inv(A.T @ A) @ a + max(0.0, sigma ** 2 - scatter) + scatter / 3)
         mean = float(s.predict(np.array([[x]]))[0])
         expected = stats.t.cdf((2.475 - mean) / sd, 12) - stats.t.cdf((2.025 - mean) / sd, 12)
         assert p["probability"] == pytest.approx(expected, rel=1e-6)

@@ -136,3 +136,27 @@ def test_a_log_fit_wins_on_a_power_law_with_multiplicative_scatter_and_its_proba
         PolynomialSurface("linear", response_transform="log").fit(x, y - 10.0)
     with pytest.raises(ValueError, match="must be None or 'log'"):
         PolynomialSurface("linear", response_transform="sqrt").fit(x, y)
+
+
+def test_replicated_points_give_the_run_scatter_and_the_lack_of_fit_stays_in_a_mean_of_new_runs():
+    """A straight line fitted to a parabola with seeded noise of sd 0.1, each point run four times: the pure
+    error recovers the noise's sd; the prediction of a mean of many new runs keeps the lack of fit (it
+    does not shrink to the fit's own uncertainty), and with one new run it equals the residual's."""
+    rng = np.random.default_rng(3)
+    x = np.repeat(np.linspace(-1, 1, 9), 4)[:, None]
+    y = x[:, 0] ** 2 + rng.normal(0, 0.1, len(x))
+    m = PolynomialSurface("linear").fit(x, y)
+    assert m.pure_error_dof_ == 27 and 0.07 < m.pure_error_sigma_ < 0.13
+    assert m.sigma_ > 2 * m.pure_error_sigma_  # the parabola's curvature: lack of fit
+    at = np.array([[0.0]])
+    _, fitted_only = m.predict_std(at)
+    _, one_run = m.predict_std(at, replicates=1)
+    _, many_runs = m.predict_std(at, replicates=1000)
+    lof = np.sqrt(m.sigma_ ** 2 - m.pure_error_sigma_ ** 2)
+    assert one_run[0] == pytest.approx(np.sqrt(fitted_only[0] ** 2 + m.sigma_ ** 2))
+    assert many_runs[0] == pytest.approx(np.sqrt(fitted_only[0] ** 2 + lof ** 2), rel=1e-3)
+    # without replicated points the whole residual counts as scatter and averages away
+    single = PolynomialSurface("linear").fit(x[::4], y[::4])
+    assert single.pure_error_dof_ == 0
+    _, fit0 = single.predict_std(at)
+    assert single.predict_std(at, replicates=1000)[1][0] == pytest.approx(fit0[0], rel=1e-2)
