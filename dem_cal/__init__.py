@@ -6,7 +6,8 @@ The stages are plain functions taking a study first, callable without the CLI::
     study = dem_cal.load_study("examples/brazilian_granite.yaml")
     dem_cal.plan(study); dem_cal.run(study); dem_cal.export(study, "results.csv")
     dem_cal.screen(study); dem_cal.run(study); dem_cal.fit(study); dem_cal.calibrate(study)
-    dem_cal.sequential_validate(study, budget=24); dem_cal.write_card(study); dem_cal.write_report(study)
+    dem_cal.sequential_validate(study, budget=24); dem_cal.write_card(study); dem_cal.tabulate(study)
+    dem_cal.write_report(study)
     dem_cal.all_stages(study)   # all of it, as `dem-cal all`
 """
 import importlib
@@ -14,7 +15,8 @@ import importlib
 _API = {"run": "batch", "plan": "planning", "export": "results", "results_frame": "results", "status": "results",
         "STUDY_SCHEMA": "study", "load_study": "study", "try_scene": "trying", "screen": "analysis", "fit": "analysis",
         "calibrate": "calibration", "validate": "calibration", "sequential_validate": "calibration",
-        "write_report": "report:report", "write_card": "cards", "all_stages": "pipeline"}  # "module:name": names differ
+        "write_report": "report:report", "write_card": "cards", "all_stages": "pipeline",
+        "tabulate": "tables"}  # "module:name": names differ
 
 __all__ = sorted(_API)
 

@@ -32,9 +32,9 @@ def _lazy(name: str):
     return module
 
 
-analysis, batch, calibration, cards, pipeline, planning, report_mod, results, study_mod, trying = (
+analysis, batch, calibration, cards, pipeline, planning, report_mod, results, study_mod, tables, trying = (
     _lazy(f"dem_cal.{m}") for m in ("analysis", "batch", "calibration", "cards", "pipeline", "planning", "report",
-                                    "results", "study", "trying"))
+                                    "results", "study", "tables", "trying"))
 
 
 
@@ -305,7 +305,8 @@ def _show_validate(st: study_mod.Study, res: dict) -> None:
 
 @study_command("report")
 def report_cmd(st: study_mod.Study) -> None:
-    """Write the HTML report (figures embedded) of STUDY_FILE."""
+    """Tabulate the scene tables the study asks for, then write the HTML report (figures embedded)."""
+    _show_tables(st, tables.tabulate(st))
     click.echo(f"wrote {report_mod.report(st)}")
 
 
@@ -321,7 +322,8 @@ def all_cmd(study_file: Path, study_dir: Path | None, executor: str | None, dash
     """
     st = study_mod.with_executor(study_mod.load_study(study_file, study_dir), executor, dashboard)
     shows = {"plan": _show_plan, "run": _show_run, "screen": _show_screen, "fit": _show_fit,
-             "calibrate": _show_calibrate, "validate": _show_validate, "screen_skipped": _show_skipped_screen}
+             "calibrate": _show_calibrate, "validate": _show_validate, "screen_skipped": _show_skipped_screen,
+             "tables": _show_tables}
 
     def show(stage: str, result) -> None:
         shows.get(stage, lambda st, path: click.echo(f"wrote {path}"))(st, result)
@@ -331,6 +333,11 @@ def all_cmd(study_file: Path, study_dir: Path | None, executor: str | None, dash
         pipeline.all_stages(st, show, on_event)
     finally:
         close()
+
+
+def _show_tables(st: study_mod.Study, res: dict) -> None:
+    if res:
+        click.echo("tabulated: " + ", ".join(f"{k} ({len(v)} rows)" for k, v in res.items()))
 
 
 def _show_skipped_screen(st: study_mod.Study, exc: Exception) -> None:

@@ -1,9 +1,11 @@
-"""Published bulk-flow correlations the flow device is checked against (SI units).
+"""Published correlations the scenes are checked against (SI units).
 
 - Beverloo: the discharge rate of a hopper, W = C rho_b sqrt(g) (D0 - k d)^2.5 for a
   circular orifice of diameter D0; for a slot of width W0 across a depth L (the flow
   device's outlet) the same argument gives W = C rho_b sqrt(g) L (W0 - k d)^1.5.
   ``beverloo_fit`` fits C and k from a sweep of outlet sizes by least squares.
+- Hiramatsu & Oka (1966): the tensile strength of an irregular particle of size d crushed
+  between platens by a force F, 2.8 F / (pi d^2) (``point_load_strength``).
 - Zhou, Xu, Yu & Zulli (2002): repose angle of coarse spheres with rolling friction,
   phi = 68.61 mu_s,pp^0.27 mu_s,pw^0.22 mu_r,pp^0.06 mu_r,pw^0.12 d^-0.2 (degrees; d and
   the rolling friction lengths in mm).
@@ -67,3 +69,8 @@ def zhou_repose_angle(mu_s_pp: float, mu_s_pw: float, mu_r_pp_m: float, mu_r_pw_
     deg = 68.61 * mu_s_pp ** 0.27 * mu_s_pw ** 0.22 * (mu_r_pp_m * mm) ** 0.06 * (mu_r_pw_m * mm) ** 0.12 \
         * (d_m * mm) ** -0.2
     return math.radians(deg)
+
+
+def point_load_strength(force_n, size_m):
+    """Hiramatsu & Oka (1966) strength 2.8 F / (pi d^2) of a particle of size d crushed by force F."""
+    return 2.8 * np.asarray(force_n, float) / (np.pi * np.asarray(size_m, float) ** 2)

@@ -2,7 +2,7 @@
 
 plan -> run -> screen (when a plan is a screening one) -> run the plans planned after it -> export
 ``results.csv`` -> fit -> calibrate -> verification with its sequential rounds -> material card ->
-report.  A study with a material card and no factors verifies the card's rock: validate -> report.
+tables -> report.  A study with a material card and no factors verifies the card's rock: validate -> report.
 Each stage resumes from the store, so calling it again after a stop redoes nothing finished.
 """
 from __future__ import annotations
@@ -21,7 +21,7 @@ def all_stages(study: Study, show: Show | None = None, on_event=None) -> dict[st
     ``on_event`` gets the batches' events (``batch.run``).  Failed runs do not stop it (the surrogates
     are fitted on the runs that finished); a screening that cannot be judged stops it only when a plan
     takes its factors from the screening."""
-    from dem_cal import analysis, batch, calibration, cards, planning, report, results
+    from dem_cal import analysis, batch, calibration, cards, planning, report, results, tables
 
     show = show or (lambda stage, result: None)
     out: dict[str, object] = {}
@@ -33,6 +33,7 @@ def all_stages(study: Study, show: Show | None = None, on_event=None) -> dict[st
 
     if not study.factors:
         stage("validate", calibration.sequential_validate, study, 0, on_event=on_event)
+        stage("tables", tables.tabulate, study)
         stage("report", report.report, study)
         return out
     stage("plan", planning.plan, study)
@@ -54,5 +55,6 @@ def all_stages(study: Study, show: Show | None = None, on_event=None) -> dict[st
         stage("calibrate", calibration.calibrate, study)
         stage("validate", calibration.sequential_validate, study, study.calibration["budget"], on_event=on_event)
         stage("card", cards.write_card, study, study.calibration["verify"][0])
+    stage("tables", tables.tabulate, study)
     stage("report", report.report, study)
     return out

@@ -21,8 +21,7 @@ import pandas as pd  # noqa: E402
 
 from dem_cal.analysis import VALIDATE_PLAN  # noqa: E402
 from dem_cal.batch import run_dir_of  # noqa: E402
-from dem_cal.calibration import MATERIAL_PICK, target_delta  # noqa: E402
-from dem_cal.correlations import beverloo_fit  # noqa: E402
+from dem_cal.calibration import MATERIAL_PICK  # noqa: E402
 from dem_cal.results import results_frame  # noqa: E402
 from dem_cal.store import Store  # noqa: E402
 from dem_cal.study import Study  # noqa: E402
@@ -424,42 +423,14 @@ def _maps(fig_set: _Figures, study: Study, row: pd.Series) -> None:
 BEVERLOO_PUBLISHED = "C = 0.55-0.65, k = 1-2 for spheres through circular orifices (secondary quotations)"
 
 
-def beverloo_table(study: Study, frame: pd.DataFrame) -> pd.DataFrame:
-    """C and k of Beverloo's law fitted per design point over the study's outlet-size conditions."""
-    spec = study.raw["report"]["beverloo"]
-    ok = frame[(frame.status == "ok") & ~frame.plan.str.startswith("@")]
-    rows = []
-    for (plan, point), g in ok.groupby(["plan", "point"]):
-        first = g.iloc[0]
-        params = {**study.scene.defaults(study.fidelity), **study.fixed,
-                  **{f.name: first[f.name] for f in study.factors}}
-        outlet = g[spec["outlet"]] if spec["outlet"] in g else pd.Series([params[spec["outlet"]]] * len(g))
-        depth = params.get(spec["depth"]) if spec.get("depth") else None
-        rho_b = float(g[spec["bulk_density"]].astype(float).mean())
-        try:
-            fit = beverloo_fit(outlet.to_numpy(float), g[spec["response"]].to_numpy(float), rho_b,
-                               float(params[spec["particle_size"]]), depth)
-        except (ValueError, RuntimeError) as exc:
-            rows.append({"plan": plan, "point": point, "note": str(exc)})
-            continue
-        rows.append({"plan": plan, "point": point, **{f.name: first[f.name] for f in study.factors},
-                     "outlets": len(set(outlet)), "bulk density kg/m^3": rho_b, "C": fit.C, "C se": fit.C_se,
-                     "k": fit.k, "k se": fit.k_se, "exponent": fit.exponent, "RMSE kg/s": fit.rmse_kg_s,
-                     "_fit": fit, "_x": outlet.to_numpy(float), "_y": g[spec["response"]].to_numpy(float),
-                     "_rho": rho_b, "_d": float(params[spec["particle_size"]]), "_depth": depth})
-    return pd.DataFrame(rows)
-
-
-def _beverloo(fig_set: _Figures, study: Study, frame: pd.DataFrame) -> list[dict]:
-    table = beverloo_table(study, frame)
-    if table.empty or "_fit" not in table:
+def _beverloo(fig_set: _Figures, table: pd.DataFrame) -> list[dict]:
+    if table.empty or "C" not in table:
         return [_text("no design point has finished runs at three or more outlet sizes")]
     fig, ax = plt.subplots(figsize=(4.8, 3.4))
     for _, r in table.dropna(subset=["C"]).iterrows():
-        xs = np.linspace(min(r["_x"]), max(r["_x"]), 50)
-        line = ax.plot(xs * 1e3, r["_fit"].predict(xs, r["_rho"], r["_d"], r["_depth"]) * 1e3, lw=1)[0]
-        ax.scatter(r["_x"] * 1e3, r["_y"] * 1e3, color=line.get_color(), s=14,
-                   label=f"{r['plan']}:{r['point']} C={r['C']:.2f} k={r['k']:.2f}")
+        line = ax.plot(np.array(r["_curve_outlet_m"]) * 1e3, np.array(r["_curve_kg_s"]) * 1e3, lw=1)[0]
+        ax.scatter(np.array(r["_outlet_m"]) * 1e3, np.array(r["_mass_flow_kg_s"]) * 1e3, color=line.get_color(),
+                   s=14, label=f"{r['plan']}:{r['point']} C={r['C']:.2f} k={r['k']:.2f}")
     ax.set_xlabel("outlet size, mm", fontsize=8)
     ax.set_ylabel("mass flow rate, g/s", fontsize=8)
     ax.legend(fontsize=6)
@@ -469,44 +440,11 @@ def _beverloo(fig_set: _Figures, study: Study, frame: pd.DataFrame) -> list[dict
                                                   "exponent 1.5 with the slot length; its C is not the circular C.")]
 
 
-def point_load_strength(force_n, size_m):
-    """Hiramatsu & Oka (1966) strength 2.8 F / (pi d^2) of a particle of size d crushed by force F."""
-    return 2.8 * np.asarray(force_n, float) / (np.pi * np.asarray(size_m, float) ** 2)
-
-
-def size_effect_table(study: Study, frame: pd.DataFrame) -> pd.DataFrame:
-    """Per condition: its size, the lab target +- Delta, and the design and verification runs' mean response.
-
-    Strength is 2.8 F / (pi d^2) with d the condition's size (Hiramatsu & Oka 1966), for lab and
-    simulation alike.
-    """
-    spec = study.raw["report"]["size_effect"]
-    defaults = {**study.scene.defaults(study.fidelity), **study.fixed}
-    ok = frame[frame.status == "ok"] if len(frame) else frame
-    rows = []
-    for cond in study.conditions:
-        size = float(cond.values.get(spec["size"], defaults[spec["size"]]))
-        row = {"condition": cond.name, "size m": size}
-        target = next((t for t in study.targets if t.response == spec["response"] and t.condition == cond.name), None)
-        if target is not None:
-            row.update({"lab": float(np.mean(target.values_si)), "Delta": target_delta(target)})
-        for label, sel in (("design runs", ~ok.plan.str.startswith("@")), ("verification", ok.plan == VALIDATE_PLAN)):
-            values = ok[sel & (ok.condition == cond.name)][spec["response"]].astype(float) if len(ok) else []
-            row[f"{label} mean"] = float(np.mean(values)) if len(values) else float("nan")
-            row[f"{label} n"] = len(values)
-        for key in ("lab", "verification mean"):
-            if key in row:
-                row[f"{key.split()[0]} strength Pa"] = float(point_load_strength(row[key], size))
-        rows.append(row)
-    return pd.DataFrame(rows)
-
-
-def _size_effect(fig_set: _Figures, study: Study, frame: pd.DataFrame) -> list[dict]:
-    table = size_effect_table(study, frame)
+def _size_effect(fig_set: _Figures, study: Study, table: pd.DataFrame) -> list[dict]:
     spec = study.raw["report"]["size_effect"]
     fig, axes = plt.subplots(1, 2, figsize=(8.4, 3.3))
     size_mm = table["size m"] * 1e3
-    per_newton_mpa = point_load_strength(1.0, table["size m"]) / 1e6
+    per_newton_mpa = table["strength per N Pa"] / 1e6
     for ax, scale, unit in ((axes[0], 1.0, spec["response"]),
                             (axes[1], per_newton_mpa, "strength 2.8F/(pi d^2), MPa")):
         if "lab" in table:
@@ -523,49 +461,8 @@ def _size_effect(fig_set: _Figures, study: Study, frame: pd.DataFrame) -> list[d
     return fig_set.take() + [_table(table)]
 
 
-def expectation_table(study: Study, frame: pd.DataFrame) -> pd.DataFrame:
-    """Each expectation: the response's mean at every value of the parameter (finished design runs), and
-    whether it moves the expected way at every step (holds), mostly (Spearman's rho of the means beyond
-    +-0.8 the right way) or not."""
-    from scipy.stats import spearmanr
-
-    rows = []
-    ok = frame[(frame.status == "ok") & ~frame.plan.str.startswith("@")] if len(frame) else frame
-    for spec in study.raw["report"]["expectations"]:
-        x, response = spec["x"], spec["response"]
-        means = ok.groupby(x)[response].apply(lambda v: float(np.nanmean(v.astype(float)))) if len(ok) else pd.Series()
-        order = spec.get("order") or sorted(means.index)
-        levels = [v for v in order if v in means.index and ("above" not in spec or v >= spec["above"] - 1e-12)]
-        y = np.array([means[v] for v in levels])
-        sign = 1 if spec["trend"] == "increasing" else -1
-        steps = np.sign(np.diff(y)) * sign
-        if len(y) < 2 or not np.all(np.isfinite(y)):
-            verdict, rho = "not enough runs", float("nan")
-        else:
-            rho = float(spearmanr(np.arange(len(y)), y)[0]) if len(y) > 2 else float(np.sign(y[1] - y[0]))
-            verdict = "holds" if np.all(steps > 0) else "mostly" if sign * rho >= 0.8 - 1e-9 else "does not hold"
-        where = f" above {spec['above']:g}" if "above" in spec else ""
-        rows.append({"expectation": f"{response} {spec['trend']} with {x}{where}", "verdict": verdict,
-                     "Spearman rho": rho, **{f"{x}={v:g}" if not isinstance(v, str) else f"{x}={v}": yi
-                                            for v, yi in zip(levels, y)}})
-    table = pd.DataFrame(rows)
-    fixed = ["expectation", "verdict", "Spearman rho"]
-    seen = [c for c in table.columns if c not in fixed]  # "x=value" columns, as they first appear
-
-    def place(column: str) -> tuple:
-        name, value = column.split("=", 1)
-        first = next(k for k, c in enumerate(seen) if c.split("=", 1)[0] == name)
-        try:
-            return first, float(value), 0
-        except ValueError:  # a choice or file: as the expectations list it
-            return first, float("inf"), seen.index(column)
-
-    return table[[c for c in fixed if c in table.columns] + sorted(seen, key=place)]
-
-
-def _expectations(fig_set: _Figures, study: Study, frame: pd.DataFrame) -> list[dict]:
+def _expectations(fig_set: _Figures, study: Study, frame: pd.DataFrame, table: pd.DataFrame) -> list[dict]:
     """The expectation table and its figure, then the design runs' series and the first run's maps."""
-    table = expectation_table(study, frame)
     specs = study.raw["report"]["expectations"]
     fig, axes = _panels(len(specs))
     ok = frame[(frame.status == "ok") & ~frame.plan.str.startswith("@")] if len(frame) else frame
@@ -638,6 +535,7 @@ def report(study: Study) -> Path:
     with Store(study.study_dir / "store.sqlite") as store:
         screen, fitted = store.analysis("screen"), store.analysis("fit")
         cal, val = store.analysis("calibrate"), store.analysis("validate")
+        tables = store.analysis("tables") or {}
         plans = store.plans()
     stages = [n for n, a in (("screen", screen), ("fit", fitted), ("calibrate", cal), ("validate", val)) if a]
     frame = results_frame(study)
@@ -657,12 +555,16 @@ def report(study: Study) -> Path:
                                                      for r, v in screen["responses"].items()]))]
     sections.append({"title": "Screening", "blocks": blocks or [_text("not run (dem-cal screen)")]})
     extra = study.raw.get("report") or {}
-    if extra.get("beverloo") and len(frame):
-        sections.append({"title": "Beverloo", "blocks": _beverloo(figs, study, frame)})
-    if extra.get("expectations"):
-        sections.append({"title": "Expectations", "blocks": _expectations(figs, study, frame)})
-    if extra.get("size_effect"):
-        sections.append({"title": "Size effect", "blocks": _size_effect(figs, study, frame)})
+    for key, title in (("beverloo", "Beverloo"), ("expectations", "Expectations"), ("size_effect", "Size effect")):
+        if not extra.get(key):
+            continue
+        if key not in tables:
+            sections.append({"title": title, "blocks": [_text("not tabulated (dem-cal report tabulates first)")]})
+            continue
+        table = pd.DataFrame(tables[key])
+        blocks = (_beverloo(figs, table) if key == "beverloo" else _size_effect(figs, study, table)
+                  if key == "size_effect" else _expectations(figs, study, frame, table))
+        sections.append({"title": title, "blocks": blocks})
     blocks = [_text("not run (dem-cal fit)")]
     if fitted:
         quality = pd.DataFrame([{"model": k, "runs": m["runs"], "terms": len(m.get("terms", [])) or None,

@@ -117,7 +117,7 @@ def test_the_hpgr_cheek_plate_study_needs_the_order_of_its_choices(tmp_path):
 
 
 def test_expectation_verdicts_from_the_level_means(tmp_path, fault_scenes):
-    from dem_cal.report import expectation_table
+    from dem_cal.tables import expectation_table
     from dem_cal.study import load_study
 
     spec = {"expectations": [{"x": "x", "response": "y", "trend": "increasing"},
@@ -135,7 +135,7 @@ def test_expectation_verdicts_from_the_level_means(tmp_path, fault_scenes):
 
 def test_an_expectation_above_a_threshold_judges_only_the_levels_beyond_it(tmp_path, fault_scenes):
     """Capacity that rises with speed and then falls: 'decreasing above' the optimum holds, overall it does not."""
-    from dem_cal.report import expectation_table
+    from dem_cal.tables import expectation_table
     from dem_cal.study import load_study
 
     spec = {"expectations": [{"x": "x", "response": "y", "trend": "decreasing", "above": 1.0},

@@ -269,7 +269,7 @@ def test_a_single_particle_study_goes_from_plan_to_a_report_with_the_size_effect
     assert "<h2>Size effect</h2>" in html and "Size effect: lab and simulated break force" in html
 
     from dem_cal import load_study
-    from dem_cal.report import size_effect_table
+    from dem_cal.tables import size_effect_table
     from dem_cal.results import results_frame
 
     loaded = load_study(path)
