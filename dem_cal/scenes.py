@@ -7,6 +7,7 @@ levels (parameter presets).  dem-cal validates study files against it.
 from __future__ import annotations
 
 import hashlib
+import importlib.util
 import json
 import os
 import re
@@ -15,7 +16,15 @@ from pathlib import Path
 
 from dem_cal.errors import StudyError
 
-BUILTIN_SCENES = Path(__file__).resolve().parent.parent / "yade_scenes"
+def _shipped_scenes() -> Path:
+    """The ``yade_scenes`` folder installed beside dem_cal (a wheel ships it), else the checkout's."""
+    spec = importlib.util.find_spec("yade_scenes")
+    if spec is not None and spec.submodule_search_locations:
+        return Path(list(spec.submodule_search_locations)[0]).resolve()
+    return Path(__file__).resolve().parent.parent / "yade_scenes"
+
+
+BUILTIN_SCENES = _shipped_scenes()
 _IMPORT = re.compile(r"^\s*(?:import|from)\s+([A-Za-z_][A-Za-z0-9_]*)", re.MULTILINE)
 
 

@@ -86,3 +86,18 @@ def test_status_of_a_planned_study_answers_without_pandas(tmp_path, fault_scenes
     assert table[0].split()[:4] == ["plan", "point", "condition", "replicate"] and len(lines[1:5]) == 4
     runs = json.loads("\n".join(lines[5:-1]))["runs"]
     assert [r["status"] for r in runs] == ["pending"] * 3 and sorted(r["x"] for r in runs) == [-1.0, 0.0, 1.0]
+
+
+def test_a_wheel_ships_every_scene_file():
+    """`yade_scenes` is a package of the wheel: every file of it in the checkout is one of its modules or
+    matches its package data (a scene, a helper, a declaration, a shape, a chamber profile)."""
+    import fnmatch
+    import tomllib
+
+    config = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
+    assert "yade_scenes" in config["packages"]
+    patterns = config["package-data"]["yade_scenes"] + ["*.py"]
+    folder = ROOT / "yade_scenes"
+    files = [p.relative_to(folder).as_posix() for p in folder.rglob("*") if p.is_file() and "__pycache__" not in p.parts]
+    assert files and all(any(fnmatch.fnmatch(f, pat) and f.count("/") == pat.count("/") for pat in patterns)
+                         for f in files), [f for f in files if not any(fnmatch.fnmatch(f, p) for p in patterns)]
