@@ -110,6 +110,15 @@ def test_a_short_run_feeds_crushes_and_discharges_fragments(short_run):
     steady = pieces[pieces.time_s >= r["capacity_window_start_s"] - 1e-12]
     for q, key in ((0.5, "product_p50_m"), (0.8, "product_p80_m")):
         assert cc.mass_percentile(steady.size_m, steady.mass_kg, q) == pytest.approx(r[key], rel=1e-9)
+    # the final particles carry the size of their piece (what the report colours the crusher section by):
+    # never below the sphere's own diameter nor above the largest feed rock; one size per clump or fragment
+    particles = series[series.series == "particles"]
+    feed_max = params["size_m"] * (1 + params["size_spread"])
+    assert len(particles) and (particles.piece_size_m >= 2 * particles.radius_m * (1 - 1e-9)).all()
+    assert particles.piece_size_m.max() <= feed_max * 1.001
+    for key in ("clump", "fragment"):
+        pieces = particles[(particles[key] >= 0) & ((particles.fragment < 0) if key == "clump" else True)]
+        assert (pieces.groupby(key).piece_size_m.nunique() == 1).all()
 
 
 @requires_yade
