@@ -70,7 +70,8 @@ class Objectives:
         needed = {(t.response, c) for t, c in self.pairs}
         cal = study.calibration
         if cal["second_objective"]:
-            needed |= {(r, c) for r in (WALL_TIME, "broken_bond_fraction") for c in [p[1] for p in self.pairs]}
+            second = cal["second_objective"]["response"]
+            needed |= {(r, c) for r in (WALL_TIME, second) for c in [p[1] for p in self.pairs]}
         needed |= {(c["response"], cond) for c in cal["constraints"] for cond in [p[1] for p in self.pairs]
                    if study.measures(cond, c["response"])}
         threshold = study.surrogate["q2_threshold"]
@@ -138,7 +139,7 @@ class Objectives:
     def f2(self, X: np.ndarray, w2: float) -> np.ndarray:
         c = self.pairs[0][1]
         wall = self.predict(WALL_TIME, c, X) / self.wall_scale
-        return w2 * wall + (1 - w2) * self.predict("broken_bond_fraction", c, X)
+        return w2 * wall + (1 - w2) * self.predict(self.study.calibration["second_objective"]["response"], c, X)
 
     def problems(self) -> dict[str, Callable[[np.ndarray], np.ndarray]]:
         """Named objective vectors: (f1, f2) per w2 when a second objective is asked, else the eps_j."""

@@ -237,9 +237,13 @@ STUDY_SCHEMA: dict[str, Any] = {
                           "properties": {"pop_size": _posint, "generations": _posint, "seed": {"type": "integer"}}},
                 "second_objective": {
                     "type": "object", "additionalProperties": False, "required": ["w2"],
-                    "description": "f2 = w2 * wall_time_s / max(wall_time_s) + (1 - w2) * broken_bond_fraction",
+                    "description": "f2 = w2 * wall_time_s / max(wall_time_s) + (1 - w2) * response (the "
+                                   "thesis's: broken_bond_fraction), a Pareto front of (f1, f2) per w2",
                     "properties": {"w2": {"type": "array", "items": {"type": "number", "minimum": 0, "maximum": 1},
-                                          "minItems": 1}},
+                                          "minItems": 1},
+                                   "response": {"type": "string", "default": "broken_bond_fraction",
+                                                "description": "the response f2 weighs against the run time "
+                                                               "(one of the study's responses)"}},
                 },
                 "constraints": {"type": "array", "items": {
                     "type": "object", "required": ["response", "max"], "additionalProperties": False,
@@ -658,9 +662,12 @@ def _check_calibration(source: str, cal: dict, responses: list[str], scene: Scen
         if c["response"] not in usable:
             raise StudyError(source, f"calibration.constraints[{i}].response", f"{c['response']!r} must be one of "
                              f"the study's responses or wall_time_s: {sorted(usable)}.")
-    if out["second_objective"] and "broken_bond_fraction" not in responses:
-        raise StudyError(source, "calibration.second_objective", "f2 uses broken_bond_fraction: add it to "
-                         "'responses'.")
+    if out["second_objective"]:
+        out["second_objective"] = {"response": "broken_bond_fraction", **out["second_objective"]}
+        named = out["second_objective"]["response"]
+        if named not in responses:
+            raise StudyError(source, "calibration.second_objective.response", f"f2 uses {named!r}: add it to "
+                             f"'responses' or name one of them: {responses}.")
     return out
 
 

@@ -258,3 +258,27 @@ def test_a_response_calibrated_at_two_conditions_is_reported_per_condition(tmp_p
     calibrate(st)
     html = report(st).read_text()
     assert "y@low [m^2]" in html and "y@high [m^2]" in html
+
+
+def test_the_second_objective_weighs_the_response_the_study_names(tmp_path, fault_scenes):
+    """f2 = w2 * wall time / max + (1 - w2) * the named response: with w2 = 0 it is that response's surrogate
+    itself (here y, the fault scene's only response); a response the study does not measure is refused."""
+    from dem_cal.calibration import Objectives
+    from dem_cal.errors import StudyError
+
+    data = {"name": "f2", "scene": "faulty", "factors": [{"name": "x", "low": 0.0, "high": 2.0, "unit": "m"}],
+            "plans": [{"name": "ff", "design": "full_factorial", "levels": 5}],
+            "surrogate": {"terms": "quadratic", "selection": None, "q2_threshold": 0.5},
+            "calibration": {"second_objective": {"w2": [0.0], "response": "y"}, "nsga2": {"pop_size": 12,
+                                                                                          "generations": 5}},
+            "targets": [{"response": "y", "value": 2.25, "unit": "-", "tolerance": 0.1}]}
+    st = load_study(write_study(tmp_path, data))
+    run(st)
+    fit(st)
+    obj = Objectives(st)
+    X = np.linspace(-1, 1, 7)[:, None]
+    assert obj.f2(X, 0.0) == pytest.approx(obj.predict("y", obj.pairs[0][1], X))
+    assert list(calibrate(st)["fronts"]) == ["f1_f2_w2=0"]
+    data["calibration"]["second_objective"]["response"] = "broken_bond_fraction"
+    with pytest.raises(StudyError, match=r"second_objective.response.*'broken_bond_fraction'"):
+        load_study(write_study(tmp_path, data, "bad.yaml"))
