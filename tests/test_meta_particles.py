@@ -255,7 +255,7 @@ def test_a_single_particle_study_goes_from_plan_to_a_report_with_the_size_effect
                "post_break_strain": 0.0, "bond_strength_distribution": "equal", "bond_model": "jcfpm"},
         conditions=[{"name": "small", "size_m": 0.009}, {"name": "large", "size_m": 0.012}],
         factors=[{"name": "bond_tensile_strength_Pa", "low": 1.0e7, "high": 3.0e7, "unit": "Pa"}],
-        responses=["median_break_force_N"],
+        responses=["median_break_force_N"], design_seeds=1,  # the one rock of seed 7 at every point
         plans=[{"name": "ff", "design": "full_factorial", "levels": 3}],
         surrogate={"kind": "polynomial", "terms": "linear", "selection": None, "q2_threshold": -1e9},  # plumbing, not quality
         calibration={"verify": ["min_f1"], "replicates": 1, "budget": 0},
