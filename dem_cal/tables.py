@@ -17,14 +17,12 @@ from dem_cal.results import results_frame
 from dem_cal.store import Store
 from dem_cal.study import Study
 
-BUILDERS = {}  # report key -> table function, filled below
-
-
 def tabulate(study: Study) -> dict[str, list[dict]]:
     """Every table the study's ``report`` section asks for, as records; stored as the ``tables`` analysis."""
     frame = results_frame(study)
     wanted = study.raw.get("report") or {}
-    out = {key: build(study, frame).to_dict(orient="records") for key, build in BUILDERS.items() if wanted.get(key)}
+    builders = {"beverloo": beverloo_table, "size_effect": size_effect_table, "expectations": expectation_table}
+    out = {key: build(study, frame).to_dict(orient="records") for key, build in builders.items() if wanted.get(key)}
     with Store(study.study_dir / "store.sqlite") as store:
         store.save_analysis("tables", out)
     return out
@@ -128,6 +126,3 @@ def expectation_table(study: Study, frame: pd.DataFrame) -> pd.DataFrame:
             return first, float("inf"), seen.index(column)
 
     return table[[c for c in fixed if c in table.columns] + sorted(seen, key=place)]
-
-
-BUILDERS.update(beverloo=beverloo_table, size_effect=size_effect_table, expectations=expectation_table)
