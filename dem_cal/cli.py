@@ -32,9 +32,9 @@ def _lazy(name: str):
     return module
 
 
-analysis, batch, calibration, cards, pipeline, planning, report_mod, results, study_mod, tables, trying = (
-    _lazy(f"dem_cal.{m}") for m in ("analysis", "batch", "calibration", "cards", "pipeline", "planning", "report",
-                                    "results", "study", "tables", "trying"))
+analysis, batch, calibration, cards, executors, pipeline, planning, report_mod, results, study_mod, tables, trying = (
+    _lazy(f"dem_cal.{m}") for m in ("analysis", "batch", "calibration", "cards", "executors", "pipeline", "planning",
+                                    "report", "results", "study", "tables", "trying"))
 
 
 
@@ -74,7 +74,7 @@ def study_command(name: str):
     def register(fn):
         @wraps(fn)
         def callback(study_file: Path, study_dir: Path | None, executor: str | None, dashboard: bool, **options):
-            study = study_mod.with_executor(study_mod.load_study(study_file, study_dir), executor, dashboard)
+            study = executors.with_executor(study_mod.load_study(study_file, study_dir), executor, dashboard)
             return fn(study, **options)
 
         return main.command(name)(study_arg(study_dir_opt(executor_opt(_reported(callback)))))
@@ -320,7 +320,7 @@ def all_cmd(study_file: Path, study_dir: Path | None, executor: str | None, dash
 
     Each stage resumes from the store, so rerunning `all` after a stop redoes nothing finished.
     """
-    st = study_mod.with_executor(study_mod.load_study(study_file, study_dir), executor, dashboard)
+    st = executors.with_executor(study_mod.load_study(study_file, study_dir), executor, dashboard)
     shows = {"plan": _show_plan, "run": _show_run, "screen": _show_screen, "fit": _show_fit,
              "calibrate": _show_calibrate, "validate": _show_validate, "screen_skipped": _show_skipped_screen,
              "tables": _show_tables}

@@ -1,7 +1,8 @@
 """Reference pages generated from the code: the study-file keys from the schema, each scene's parameters,
 responses and fidelity levels from its declaration.
 
-``python -m dem_cal.docgen`` rewrites ``docs/study_reference.md`` and the block between the markers
+``python -m dem_cal.docgen`` rewrites ``docs/study.schema.json`` (the package's schema, copied),
+``docs/study_reference.md`` and the block between the markers
 in every ``docs/scenes/<scene>.md``; ``tests/test_docs.py`` checks that the committed pages are what
 this writes, so a changed schema or declaration cannot leave its page behind.
 """
@@ -93,9 +94,11 @@ def with_scene_reference(page: str, decl: SceneDeclaration) -> str:
 
 
 def write_all(docs: Path = DOCS) -> list[Path]:
-    """Rewrite the study reference and the generated block of every scene page; the paths written."""
-    out = [docs / "study_reference.md"]
-    out[0].write_text(study_reference())
+    """Rewrite the schema's copy, the study reference and the generated block of every scene page; the paths
+    written."""
+    out = [docs / "study.schema.json", docs / "study_reference.md"]
+    out[0].write_text(json.dumps(STUDY_SCHEMA, indent=2) + "\n")
+    out[1].write_text(study_reference())
     for name in available_scenes():
         page = docs / "scenes" / f"{name}.md"
         page.write_text(with_scene_reference(page.read_text() if page.exists() else f"# {name}\n", load_scene(name)))

@@ -31,6 +31,12 @@ import shutil
 import tempfile
 from concurrent.futures import Executor, Future, ThreadPoolExecutor
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+from dem_cal.errors import StudyError
+
+if TYPE_CHECKING:
+    from dem_cal.study import Study
 
 SHIPPED_FILES = ("result.json", "series.csv", "yade.log", "invocations.log")
 
@@ -257,3 +263,73 @@ def jobqueue_cluster(spec: dict):
               "walltime": cfg.pop("walltime", "01:00:00"), "job_script_prologue": setup or [],
               "worker_extra_args": [f"--nthreads={max(1, cores // threads)}", f"--resources=cores={cores}"], **cfg}
     return (SLURMCluster if spec["kind"] == "slurm" else PBSCluster)(**kwargs)
+
+
+# The executor section of a study over the user config file (settings of this machine or cluster)
+
+def user_config() -> Path:
+    """``$DEM_CAL_CONFIG``, else ``~/.config/dem-cal/config.yaml``: a user's cluster settings for every study."""
+    return Path(os.environ.get("DEM_CAL_CONFIG") or Path.home() / ".config" / "dem-cal" / "config.yaml")
+
+
+def check_executor(executor: dict) -> dict:
+    """The executor section over the user config file's ``executor`` defaults (the cluster's resources)."""
+    user = {}
+    config = user_config()
+    if config.is_file():
+        from dem_cal.study import read_yaml
+
+        user = (read_yaml(config) or {}).get("executor") or {}
+        if not isinstance(user, dict):
+            raise StudyError(str(config), "executor", "must be a mapping of executor settings.")
+    merged = {**user, **executor, "cluster": {**(user.get("cluster") or {}), **(executor.get("cluster") or {})}}
+    cores = os.cpu_count() or 1
+    threads = int(merged.get("threads_per_job", 1))
+    kind = merged.get("kind", "local")
+    jobs = merged.get("jobs", max(1, cores // threads) if kind == "local" else None)
+    out = {**merged, "kind": kind, "jobs": int(jobs) if jobs else None, "threads_per_job": threads,
+           "timeout_s": float(merged.get("timeout_s", 3600.0)), "retries": int(merged.get("retries", 1))}
+    if kind == "slurm" or kind == "pbs":
+        out["cluster"].setdefault("cores", threads)
+    out["insecure"] = bool(user.get("insecure", False))  # only the user config may open a door
+    _check_address(out, str(config))
+    return out
+
+
+def _check_address(executor: dict, config: str) -> None:
+    """A scheduler address: tls:// needs the user config's certificates; plain tcp:// only on loopback."""
+    address = executor.get("address")
+    if executor["kind"] != "dask" or not address:
+        return
+    scheme, _, rest = address.rpartition("://")
+    host = rest.rsplit(":", 1)[0].strip("[]") if ":" in rest else rest
+    if scheme == "tls":
+        files = executor.get("certificates") or {}
+        if not all(files.get(k) for k in ("ca_file", "cert", "key")):
+            raise StudyError(config, "executor.certificates", f"a tls:// scheduler ({address}) needs ca_file, cert "
+                             "and key (PEM files) under executor.certificates in the user config.")
+    elif scheme not in ("", "tcp"):
+        raise StudyError("executor", "address", f"must be tls://HOST:PORT or tcp://HOST:PORT, got {address!r}.")
+    elif host not in ("127.0.0.1", "localhost", "::1") and not executor["insecure"]:
+        raise StudyError("executor", "address", f"plain tcp:// to {host} lets anyone who reaches it run code as "
+                         "you: use tls:// with certificates in the user config, or set insecure: true under "
+                         f"executor in {config} (a risk you take).")
+
+
+def with_executor(study: "Study", override: str | None, dashboard: bool = False) -> "Study":
+    """The study with ``--executor`` applied: ``local``, ``dask``, ``dask:ADDRESS``, ``slurm`` or ``pbs``."""
+    if dashboard:
+        study.executor["dashboard"] = True
+    if not override:
+        return study
+    kind, _, address = override.partition(":")
+    if kind not in ("local", "dask", "slurm", "pbs"):
+        raise StudyError("--executor", override, "must be local, dask, dask:tls://HOST:PORT, dask:tcp://HOST:PORT, "
+                                                 "slurm or pbs.")
+    spec = {**study.raw.get("executor", {}), "kind": kind, "dashboard": study.executor.get("dashboard", False)}
+    if address:
+        spec["address"] = address
+    elif kind == "dask":
+        spec.pop("address", None)
+    study.executor = check_executor(spec)
+    return study

@@ -1,7 +1,15 @@
-"""Engineering units for people: SI values inside, MPa, GPa, kN, mm, t/h and degrees on the page."""
+"""Engineering units for people: SI values inside, MPa, GPa, kN, mm, t/h and degrees on the page and in
+study files (:data:`UNIT_FACTORS`: a unit a study may write -> its factor to SI)."""
 from __future__ import annotations
 
 import math
+
+# a unit a study file may give a value in -> the factor that takes it to SI
+UNIT_FACTORS = {"Pa": 1.0, "kPa": 1e3, "MPa": 1e6, "GPa": 1e9, "N": 1.0, "kN": 1e3, "m": 1.0, "mm": 1e-3,
+                "kg": 1.0, "g": 1e-3, "s": 1.0, "m/s": 1.0, "N/m": 1.0, "-": 1.0, "rad": 1.0,
+                "kg/m^3": 1.0, "kg/s": 1.0, "g/s": 1e-3, "W": 1.0, "deg": math.pi / 180,
+                "kW": 1e3, "t/h": 1 / 3.6, "kWh/t": 3600.0, "J/kg": 1.0, "N/mm^2": 1e6, "t/m^3": 1e3,
+                "t s/(h m^3)": 1 / 3.6}
 
 # SI unit -> (threshold, scale, shown unit), largest first: the first whose threshold |value| reaches
 _SCALES = {

@@ -171,7 +171,7 @@ def test_an_expectation_may_compare_some_values_of_a_choice(tmp_path):
                                              ("t/m^3", 2.5, 2500.0), ("t s/(h m^3)", 200.0, 200 / 3.6),
                                              ("kW", 7.5, 7500.0)])
 def test_hpgr_lab_units_convert_to_si(unit, value, si):
-    from dem_cal.study import UNIT_FACTORS
+    from dem_cal.units import UNIT_FACTORS
 
     assert value * UNIT_FACTORS[unit] == pytest.approx(si)
 

@@ -88,16 +88,19 @@ def test_status_of_a_planned_study_answers_without_pandas(tmp_path, fault_scenes
     assert [r["status"] for r in runs] == ["pending"] * 3 and sorted(r["x"] for r in runs) == [-1.0, 0.0, 1.0]
 
 
-def test_a_wheel_ships_every_scene_file():
-    """`yade_scenes` is a package of the wheel: every file of it in the checkout is one of its modules or
-    matches its package data (a scene, a helper, a declaration, a shape, a chamber profile)."""
+def test_a_wheel_ships_every_scene_file_and_the_schema():
+    """`yade_scenes` and `dem_cal` are packages of the wheel: every file of them in the checkout is one of their
+    modules or matches their package data (a scene, a helper, a declaration, a shape, a chamber profile; the
+    study schema, the report template)."""
     import fnmatch
     import tomllib
 
     config = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
-    assert "yade_scenes" in config["packages"]
-    patterns = config["package-data"]["yade_scenes"] + ["*.py"]
-    folder = ROOT / "yade_scenes"
-    files = [p.relative_to(folder).as_posix() for p in folder.rglob("*") if p.is_file() and "__pycache__" not in p.parts]
-    assert files and all(any(fnmatch.fnmatch(f, pat) and f.count("/") == pat.count("/") for pat in patterns)
-                         for f in files), [f for f in files if not any(fnmatch.fnmatch(f, p) for p in patterns)]
+    for package in ("dem_cal", "yade_scenes"):
+        assert package in config["packages"]
+        patterns = config["package-data"][package] + ["*.py"]
+        folder = ROOT / package
+        files = [p.relative_to(folder).as_posix() for p in folder.rglob("*")
+                 if p.is_file() and "__pycache__" not in p.parts]
+        assert files and all(any(fnmatch.fnmatch(f, pat) and f.count("/") == pat.count("/") for pat in patterns)
+                             for f in files), [f for f in files if not any(fnmatch.fnmatch(f, p) for p in patterns)]

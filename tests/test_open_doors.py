@@ -140,7 +140,7 @@ def test_a_remote_scheduler_without_protection_is_refused_in_one_line(tmp_path, 
 
 def test_insecure_true_in_the_user_config_lets_a_plain_remote_address_through(tmp_path, monkeypatch):
     from dem_cal import load_study
-    from dem_cal.study import with_executor
+    from dem_cal.executors import with_executor
 
     config = tmp_path / "config.yaml"
     config.write_text("executor:\n  insecure: true\n")

@@ -130,6 +130,16 @@ def test_published_schema_matches_the_code():
     assert published == json.loads(json.dumps(STUDY_SCHEMA))
 
 
+def test_the_schema_names_the_designs_and_resolution_rules_the_code_knows():
+    from dem_cal.cards import RESOLUTION_RULES
+    from dem_cal.study import DESIGN_OPTIONS
+
+    plan = STUDY_SCHEMA["properties"]["plans"]["items"]["properties"]
+    assert plan["design"]["enum"] == sorted(DESIGN_OPTIONS)
+    card = STUDY_SCHEMA["properties"]["material"]["oneOf"][1]["properties"]
+    assert card["resolution"]["enum"] == list(RESOLUTION_RULES)
+
+
 def test_example_study_is_valid():
     study = load_study(ROOT / "examples" / "brazilian_granite.yaml")
     assert [p["name"] for p in study.plans] == ["screen", "rsm"] and study.plan("screen")["design"] == \
