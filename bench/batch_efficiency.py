@@ -42,7 +42,7 @@ def study_file(folder: Path, fidelity: str, jobs: int) -> Path:
             {"name": "bond_shear_strength_Pa", "low": 3.0e7, "high": 6.0e7, "unit": "Pa"},
             {"name": "young_modulus_Pa", "low": 2.0e10, "high": 4.0e10, "unit": "Pa"},
             {"name": "stiffness_ratio", "low": 0.2, "high": 0.4, "unit": "-"},
-            {"name": "friction_angle_rad", "low": 0.4, "high": 0.6, "unit": "rad"},
+            {"name": "friction_coefficient", "low": 0.42, "high": 0.68, "unit": "-"},
         ],
         "plans": [{"name": "pb", "design": "plackett_burman"}],
         "seed": 11,

@@ -25,7 +25,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from side_by_side import run_side_by_side, split_args  # noqa: E402
 
 ORDER = ("test", "default", "fine")  # coarse to fine
-COMPARED = ("capacity_t_h", "product_p50_m", "product_p80_m", "power_W", "broken_bond_fraction",
+COMPARED = ("throughput_t_h", "product_p50_m", "product_p80_m", "power_W", "broken_bond_fraction",
             "bond_breakage_rate_1_s", "mass_in_chamber_kg", "pressure_frequency_Hz")
 
 

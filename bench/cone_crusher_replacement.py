@@ -50,7 +50,7 @@ def steady_pieces(out: dict) -> pd.DataFrame:
     """The pieces a run discharged in its steady window (the window its own P50 and P80 are read from)."""
     series = pd.read_csv(Path(out["run_dir"]) / "series.csv")
     pieces = series[series.series == "product_pieces"]
-    return pieces[pieces.time_s >= out["responses"]["capacity_window_start_s"] - 1e-12]
+    return pieces[pieces.time_s >= out["responses"]["steady_window_start_s"] - 1e-12]
 
 
 def pooled_difference(a: pd.DataFrame, b: pd.DataFrame, q: float, rng: np.random.Generator,

@@ -23,10 +23,10 @@ sys.path.insert(0, str(ROOT))
 
 from dem_cal.trying import try_scene  # noqa: E402
 
-TRUE = {"friction_pp": 0.45, "friction_pw": 0.35, "rolling_friction": 0.08, "restitution_pp": 0.45,
-        "restitution_pw": 0.6}
+TRUE = {"friction_coefficient": 0.45, "wall_friction_coefficient": 0.35, "rolling_friction_coefficient": 0.08, "restitution": 0.45,
+        "wall_restitution": 0.6}
 REGIMES = {"plane35": {"plane_angle_rad": math.radians(35)}, "plane45": {"plane_angle_rad": math.radians(45)}}
-RESPONSES = {"mass_flow_rate_kg_s": ("mass_flow_rate_kg_s", 1.0), "repose_angle_deg": ("repose_angle_rad", 180 / math.pi),
+RESPONSES = {"mass_flow_kg_s": ("mass_flow_kg_s", 1.0), "repose_angle_deg": ("repose_angle_rad", 180 / math.pi),
              "rebound_distance_m": ("rebound_distance_m", 1.0)}
 
 

@@ -22,10 +22,10 @@ import meta_particles  # noqa: E402
 
 RADIUS = 1e-3
 DISTRIBUTIONS = {
-    "monosized": dict(fine_size_ratio=1.0, fine_volume_fraction=0.0, radius_spread=0.0),
-    "wide (+-40 %)": dict(fine_size_ratio=1.0, fine_volume_fraction=0.0, radius_spread=0.4),
-    "bimodal 0.6, 20 % fines": dict(fine_size_ratio=0.6, fine_volume_fraction=0.2, radius_spread=0.0),
-    "bimodal 0.35, 30 % fines": dict(fine_size_ratio=0.35, fine_volume_fraction=0.3, radius_spread=0.0),
+    "monosized": dict(fine_size_ratio=1.0, fine_volume_fraction=0.0, sphere_radius_spread=0.0),
+    "wide (+-40 %)": dict(fine_size_ratio=1.0, fine_volume_fraction=0.0, sphere_radius_spread=0.4),
+    "bimodal 0.6, 20 % fines": dict(fine_size_ratio=0.6, fine_volume_fraction=0.2, sphere_radius_spread=0.0),
+    "bimodal 0.35, 30 % fines": dict(fine_size_ratio=0.35, fine_volume_fraction=0.3, sphere_radius_spread=0.0),
 }
 SIZES = (6, 10, 16, 24)  # rock equivalent diameter / coarse fraction radius
 
@@ -37,7 +37,7 @@ def main():
     for name, spec in DISTRIBUTIONS.items():
         t0 = time.perf_counter()
         cell = meta_particles.periodic_cell(RADIUS, spec["fine_size_ratio"], spec["fine_volume_fraction"],
-                                            spec["radius_spread"], 1500, seed=0)
+                                            spec["sphere_radius_spread"], 1500, seed=0)
         cell_phi = meta_particles.solid_fraction(cell[1], float(np.prod(cell[2])))
         build = time.perf_counter() - t0
         for ratio in SIZES:

@@ -26,8 +26,8 @@ from dem_cal.trying import try_scene  # noqa: E402
 
 D = 0.01
 SETS = {"shape_stl": "sphere.stl", "clump_spheres": 1, "size_m": D, "size_spread": 0.0, "clump_count": 1500,
-        "friction_pp": 0.2, "friction_pw": 0.2, "side_wall_friction": 0.2, "rolling_friction": 1e-3 / (D / 2),
-        "restitution_pp": 0.5, "restitution_pw": 0.5, "young_modulus_Pa": 1e7, "hopper_width_m": 0.12,
+        "friction_coefficient": 0.2, "wall_friction_coefficient": 0.2, "side_wall_friction_coefficient": 0.2, "rolling_friction_coefficient": 1e-3 / (D / 2),
+        "restitution": 0.5, "wall_restitution": 0.5, "young_modulus_Pa": 1e7, "hopper_width_m": 0.12,
         "depth_m": 10 * D, "outlet_width_m": 0.05, "hopper_wall_angle_rad": 1.0472, "top_height_m": 0.0,
         "plane_length_m": 0.0, "drop_height_m": 0.08, "bed_length_m": 0.35, "surface_bin_m": D,
         "door_open_time_s": 0.4, "max_time_s": 6.0}

@@ -3,7 +3,7 @@
 Run from the project root:  .venv/bin/python bench/seed_scatter.py [seeds=1,2,3,4,5] [jobs=2] [workdir=DIR]
                             [scenes=brazilian,ucs] [models=jcfpm,moment] [levels=test,default,fine]
                             [LABEL:NAME=VALUE ...]
-(``LABEL:NAME=VALUE`` adds a row: the ``default`` level with NAME set, e.g. ``r0.8mm:particle_radius_m=0.0008``)
+(``LABEL:NAME=VALUE`` adds a row: the ``default`` level with NAME set, e.g. ``r0.8mm:sphere_radius_m=0.0008``)
 
 One packing is one specimen.  For the Brazilian disc and the UCS cylinder, each bond model, every fidelity
 level (and any added row) and every seed, this runs the scene at its default parameters (real YADE, ``jobs``

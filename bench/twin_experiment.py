@@ -35,7 +35,7 @@ FACTORS = [
     {"name": "bond_shear_strength_Pa", "low": 1.0e7, "high": 8.0e7, "unit": "Pa", "log": True},
     {"name": "young_modulus_Pa", "low": 1.5e10, "high": 8.0e10, "unit": "Pa", "log": True},
     {"name": "stiffness_ratio", "low": 0.1, "high": 0.5, "unit": "-"},
-    {"name": "friction_angle_rad", "low": 0.35, "high": 0.70, "unit": "rad"},
+    {"name": "friction_coefficient", "low": 0.37, "high": 0.84, "unit": "-"},
 ]
 HIDDEN_CODED = [0.35, -0.2, 0.45, -0.3, 0.1]
 TARGETS = ["tensile_strength_Pa", "apparent_young_modulus_Pa", "broken_bond_fraction"]

@@ -10,12 +10,13 @@ import importlib.util
 import json
 import sys
 import time
+import warnings
 from functools import wraps
 from pathlib import Path
 
 import click
 
-from dem_cal.errors import EXIT_RUNS_FAILED, DemCalError
+from dem_cal.errors import EXIT_RUNS_FAILED, DemCalError, DeprecatedName
 from dem_cal.scenes import available_scenes, load_scene
 
 
@@ -89,6 +90,15 @@ def main() -> None:
 
     Stages, each reading the study file and the store: plan -> run -> status/export.
     """
+    warnings.showwarning = _show_warning
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """A deprecated name as one line a user reads; other warnings as Python shows them."""
+    if issubclass(category, DeprecatedName):
+        click.echo(f"dem-cal: deprecated name: {message}", err=True)
+    else:
+        sys.stderr.write(warnings.formatwarning(message, category, filename, lineno, line))
 
 
 @study_command("plan")

@@ -81,6 +81,11 @@ def scene_reference(decl: SceneDeclaration) -> str:
     for level, spec in decl.fidelity.items():
         sets = ", ".join(f"`{k}` {_num(v)}" for k, v in spec.get("defaults", {}).items()) or "-"
         lines.append(f"| `{level}` | {_cell(spec.get('doc', ''))} | {_cell(sets)} |")
+    if decl.aliases:
+        lines += ["", "### Old names", "", "Accepted in studies, cards and `--set` with a deprecation message.", "",
+                  "| old name | current name | value |", "|---|---|---|"]
+        lines += [f"| `{a.old}` | `{a.new}` | {'`' + a.convert + '` of the old value' if a.convert else 'the same'} |"
+                  for a in decl.aliases.values()]
     return "\n".join(lines + ["", END]) + "\n"
 
 

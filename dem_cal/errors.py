@@ -8,6 +8,11 @@ from __future__ import annotations
 EXIT_RUNS_FAILED = 1  # not an error: the batch completed and some of its runs failed (their reasons are stored)
 
 
+class DeprecatedName(FutureWarning):
+    """A study, card or command line used a parameter or response by its old name (a declared alias); the
+    value was taken under the new name, converted where the quantity changed (an angle to a coefficient)."""
+
+
 class DemCalError(Exception):
     """Base of every error dem-cal reports to a user."""
 

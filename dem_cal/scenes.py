@@ -9,6 +9,7 @@ from __future__ import annotations
 import hashlib
 import importlib.util
 import json
+import math
 import os
 import re
 from dataclasses import dataclass, field
@@ -88,6 +89,29 @@ class Parameter:
         return self.folder / value if self.folder is not None and "/" not in value else Path(value)
 
 
+# how an alias's old value becomes the new name's value, when the quantity changed with the name
+CONVERSIONS = {"tan": math.tan}  # a friction angle (rad) -> a friction coefficient
+
+
+@dataclass(frozen=True)
+class Alias:
+    """An old name of a parameter or response, kept so that old studies and cards still load."""
+
+    old: str
+    new: str
+    convert: str | None = None  # a key of CONVERSIONS; None: the same quantity, only renamed
+
+    def value(self, old_value):
+        """The value under the new name."""
+        if self.convert is None or isinstance(old_value, (str, bool)) or not isinstance(old_value, (int, float)):
+            return old_value
+        return CONVERSIONS[self.convert](old_value)
+
+    def message(self) -> str:
+        how = f" (converted: {self.convert} of the old value)" if self.convert else ""
+        return f"{self.old!r} is the old name of {self.new!r}{how}; write {self.new!r}."
+
+
 @dataclass(frozen=True)
 class SceneDeclaration:
     name: str
@@ -101,6 +125,7 @@ class SceneDeclaration:
     maps: dict[str, list[str]] = field(default_factory=dict)  # series -> [x, y, value(, group)] drawn as heat maps
     resolution: tuple[str, ...] = ()  # the parameters that set the particle size a calibrated rock belongs to
     snapshot: dict = field(default_factory=dict)  # {section_normal: x|y|z, thickness_fraction}: the report's view
+    aliases: dict[str, Alias] = field(default_factory=dict)  # old name -> its alias (parameters and responses)
 
     def file_digests(self, params: dict) -> dict[str, str]:
         """SHA-256 of the files that "file" parameters name, so that editing one changes the run ids."""
@@ -172,6 +197,14 @@ def load_scene(name: str, folder: Path | None = None, source: str = "scene") -> 
     if snapshot and (snapshot.get("section_normal") not in ("x", "y", "z")
                      or not 0 < snapshot.get("thickness_fraction", 0) <= 1):
         raise ValueError(f"{decl_path}: snapshot needs section_normal x, y or z and thickness_fraction in (0, 1]")
+    aliases = {}
+    for old, spec in raw.get("aliases", {}).items():
+        spec = {"name": spec} if isinstance(spec, str) else spec
+        alias = aliases[old] = Alias(old, spec["name"], spec.get("convert"))
+        if alias.new not in params and alias.new not in raw.get("responses", {}) or old in params \
+                or alias.convert not in (None, *CONVERSIONS):
+            raise ValueError(f"{decl_path}: alias {old!r} must name a parameter or response that exists under a "
+                             f"new name, with convert one of {sorted(CONVERSIONS)}; got {spec}")
     return SceneDeclaration(name, raw.get("summary", ""), folder / f"{name}.py", params,
                             raw.get("responses", {}), raw.get("series", {}), fidelity, raw.get("plots", {}),
-                            raw.get("maps", {}), resolution, snapshot)
+                            raw.get("maps", {}), resolution, snapshot, aliases)

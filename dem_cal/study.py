@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import warnings
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -22,9 +23,9 @@ import jsonschema
 import yaml
 
 from dem_cal.cards import read_card
-from dem_cal.errors import StudyError
+from dem_cal.errors import DeprecatedName, StudyError
 from dem_cal.executors import check_executor
-from dem_cal.scenes import SceneDeclaration, load_scene
+from dem_cal.scenes import Alias, SceneDeclaration, load_scene
 from dem_cal.targets import Target, load_targets
 
 DESIGN_OPTIONS: dict[str, set[str]] = {
@@ -196,6 +197,7 @@ def load_study(path: str | os.PathLike, study_dir: str | os.PathLike | None = No
                 scenes[c["scene"]] = load_scene(c["scene"], source=source)
             except StudyError as exc:
                 raise StudyError(source, f"conditions[{i}].scene", exc.reason) from None
+    data = current_names(source, data, list(scenes.values()))
     fidelity = data.get("fidelity", "default")
     for s in scenes.values():
         if fidelity not in s.fidelity:
@@ -315,6 +317,63 @@ def load_study(path: str | os.PathLike, study_dir: str | os.PathLike | None = No
                  int(data.get("design_seeds", 1)))
 
 
+def _aliases(scenes: list[SceneDeclaration]) -> dict[str, Alias]:
+    return {old: alias for s in scenes for old, alias in s.aliases.items()}
+
+
+def _deprecated(source: str, alias: Alias) -> None:
+    warnings.warn(f"{source}: {alias.message()}", DeprecatedName, stacklevel=3)
+
+
+def _current_values(source: str, values: dict, aliases: dict[str, Alias]) -> dict:
+    """name -> value with old names replaced (and their values converted), a warning for each."""
+    out = {}
+    for name, value in values.items():
+        if name in aliases:
+            _deprecated(source, aliases[name])
+            name, value = aliases[name].new, aliases[name].value(value)
+        out[name] = value
+    return out
+
+
+def current_names(source: str, data: dict, scenes: list[SceneDeclaration]) -> dict:
+    """The study with the old names of parameters and responses (the scenes' declared aliases) replaced by
+    the current ones, values converted where the quantity changed; a DeprecatedName warning for each."""
+    aliases = _aliases(scenes)
+    if not aliases:
+        return data
+    units = {n: p.unit for s in scenes for n, p in s.parameters.items()}
+
+    def renamed(obj):  # a name anywhere in the sections that name parameters and responses
+        if isinstance(obj, str) and obj in aliases:
+            _deprecated(source, aliases[obj])
+            return aliases[obj].new
+        if isinstance(obj, list):
+            return [renamed(x) for x in obj]
+        if isinstance(obj, dict):
+            return {renamed(k): renamed(v) for k, v in obj.items()}
+        return obj
+
+    def factor(f):
+        alias = aliases.get(f.get("name")) if isinstance(f, dict) else None
+        if alias is None:
+            return f
+        _deprecated(source, alias)
+        bounds = {k: alias.value(f[k]) for k in ("low", "high") if k in f}
+        return {**f, "name": alias.new, **bounds, **({"unit": units[alias.new]} if alias.convert else {})}
+
+    out = {**data, **{k: renamed(data[k]) for k in ("responses", "targets", "plans", "surrogate", "calibration",
+                                                    "report", "screening") if k in data}}
+    if isinstance(data.get("fixed"), dict):
+        out["fixed"] = _current_values(source, data["fixed"], aliases)
+    if isinstance(data.get("conditions"), list):
+        out["conditions"] = [_current_values(source, c, aliases) if isinstance(c, dict) else c
+                             for c in data["conditions"]]
+    if isinstance(data.get("factors"), list):
+        out["factors"] = [factor(f) for f in data["factors"]]
+    return out
+
+
 def _take_material(source: str, base: Path, spec: str | dict, scenes: dict, fidelity: str, fixed: dict,
                    factor_names: set[str]) -> None:
     """Put a card's rock into ``fixed`` below the study's own values; refuse another resolution unless the
@@ -322,9 +381,12 @@ def _take_material(source: str, base: Path, spec: str | dict, scenes: dict, fide
     card_file, rule = (spec, None) if isinstance(spec, str) else (spec["card"], spec.get("resolution"))
     key = "material" if isinstance(spec, str) else "material.card"
     card = read_card(source, key, base / card_file)
-    taken = {k: v for k, v in card.values.items() if k not in card.resolution}  # the resolution: the study's
+    aliases = _aliases(list(scenes.values()))
+    current, resolution = (_current_values(f"{source}: {key}: {card.path.name}", values, aliases)
+                           for values in (card.values, card.resolution))
+    taken = {k: v for k, v in current.items() if k not in resolution}  # the resolution: the study's
     if rule == "card":
-        taken.update(card.resolution)
+        taken.update(resolution)
     for name, value in taken.items():
         having = [s for s in scenes.values() if name in s.parameters]
         if name in fixed or name in factor_names or not having:
@@ -336,12 +398,12 @@ def _take_material(source: str, base: Path, spec: str | dict, scenes: dict, fide
     for s in scenes.values():
         values = {**s.defaults(fidelity), **{k: v for k, v in fixed.items() if k in s.parameters}}
         for name in s.resolution:
-            if name not in card.resolution:
+            if name not in resolution:
                 continue
             mine = "a factor" if name in factor_names else f"{values[name]:g} {s.parameters[name].unit}"
-            if name in factor_names or not math.isclose(values[name], card.resolution[name], rel_tol=1e-9):
+            if name in factor_names or not math.isclose(values[name], resolution[name], rel_tol=1e-9):
                 raise StudyError(source, "material", f"the card {card.path.name} is a rock of "
-                                 f"{name} = {card.resolution[name]:g} {s.parameters[name].unit} (fidelity "
+                                 f"{name} = {resolution[name]:g} {s.parameters[name].unit} (fidelity "
                                  f"{card.fidelity!r}); scene {s.name!r} here runs it at {mine} (fidelity "
                                  f"{fidelity!r}). A bonded rock's micro-parameters hold at the particle size they "
                                  "were calibrated at: say `material: {card: ..., resolution: card}` to run at the "

@@ -25,7 +25,7 @@ _SCALES = {
 
 
 # name suffix -> SI unit, for quantities no declaration lists (series columns): the project's naming rule
-_SUFFIXES = (("_J_kg", "J/kg"), ("_kg_s", "kg/s"), ("_Pa", "Pa"), ("_N", "N"), ("_W", "W"),
+_SUFFIXES = (("_J_kg", "J/kg"), ("_N_s_m", "N s/m"), ("_N_m", "N/m"), ("_Nm", "N m"), ("_per_rad", "1/rad"), ("_kg_s", "kg/s"), ("_Pa", "Pa"), ("_N", "N"), ("_W", "W"),
              ("_rad", "rad"), ("_m", "m"))
 
 

@@ -19,7 +19,7 @@ factors:
   - {name: bond_tensile_strength_Pa, low: 1.0e+7, high: 3.0e+7,  unit: Pa, log: true}
   - {name: bond_shear_strength_Pa,   low: 2.5e+7, high: 8.0e+7,  unit: Pa, log: true}
   - {name: young_modulus_Pa,         low: 4.5e+10, high: 1.1e+11, unit: Pa, log: true}
-  - {name: friction_angle_rad,       low: 0.40,   high: 0.70,    unit: rad}   # post-break friction: the screen should drop it
+  - {name: friction_coefficient,     low: 0.42,   high: 0.84,    unit: "-"}   # post-break friction: the screen should drop it
 
 conditions:
   - {name: D50_t20, diameter_m: 0.05, thickness_m: 0.02, loading_rate_m_s: 0.05}

@@ -15,7 +15,7 @@ fixed:
 factors:
   - {name: css_m, low: 0.008, high: 0.012, unit: m}
 
-responses: [product_p50_m, product_p80_m, product_passing_css, capacity_kg_s, capacity_t_h, power_W,
+responses: [product_p50_m, product_p80_m, product_passing_css, mass_flow_kg_s, throughput_t_h, power_W,
             specific_energy_J_kg, bond_breakage_rate_1_s, css_measured_m, oss_measured_m]
 
 plans:

@@ -25,7 +25,7 @@ conditions:
 factors:
   - {name: eccentric_frequency_Hz, low: 8.0, high: 12.0, unit: Hz}
 
-responses: [capacity_kg_s, capacity_t_h, bond_breakage_rate_1_s, broken_bond_fraction, product_p50_m, product_p80_m,
+responses: [mass_flow_kg_s, throughput_t_h, bond_breakage_rate_1_s, broken_bond_fraction, product_p50_m, product_p80_m,
             power_W, specific_energy_J_kg, css_kinematic_m, mass_in_chamber_kg]
 
 plans:
@@ -35,7 +35,7 @@ seed: 5
 executor: {kind: local, jobs: 2, threads_per_job: 1, timeout_s: 3600, retries: 0}
 report:
   expectations:
-    - {x: concave_profile, order: [lab_concave_new.csv, lab_concave_worn.csv], response: capacity_kg_s, trend: increasing}
+    - {x: concave_profile, order: [lab_concave_new.csv, lab_concave_worn.csv], response: mass_flow_kg_s, trend: increasing}
     - {x: concave_profile, order: [lab_concave_new.csv, lab_concave_worn.csv], response: product_p80_m, trend: increasing}
     - {x: concave_profile, order: [lab_concave_worn.csv, lab_concave_worn_compensated.csv], response: product_p80_m,
        trend: decreasing}

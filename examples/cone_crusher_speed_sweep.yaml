@@ -15,7 +15,7 @@ fixed:
 factors:
   - {name: eccentric_frequency_Hz, low: 8.0, high: 16.0, unit: Hz}   # 480-960 rpm
 
-responses: [capacity_kg_s, capacity_t_h, compressions_per_rock, residence_time_s, product_p50_m, product_p80_m,
+responses: [mass_flow_kg_s, throughput_t_h, compressions_per_rock, residence_time_s, product_p50_m, product_p80_m,
             power_W, specific_energy_J_kg, mantle_vertical_force_N, hydroset_pressure_Pa, pressure_frequency_Hz,
             bond_breakage_rate_1_s, compression_level_m, mass_in_chamber_kg]
 
@@ -26,6 +26,6 @@ seed: 5
 executor: {kind: local, jobs: 2, threads_per_job: 1, timeout_s: 3600, retries: 0}
 report:
   expectations:
-    - {x: eccentric_frequency_Hz, response: capacity_kg_s, trend: decreasing, above: 10.0}
+    - {x: eccentric_frequency_Hz, response: mass_flow_kg_s, trend: decreasing, above: 10.0}
     - {x: eccentric_frequency_Hz, response: compressions_per_rock, trend: increasing}
     - {x: eccentric_frequency_Hz, response: pressure_frequency_Hz, trend: increasing}

@@ -18,10 +18,10 @@ fixed:
   density_kg_m3: 2500
   young_modulus_Pa: 1.0e+6       # as Lethe's reproduction
   poisson_ratio: 0.3
-  friction_pw: 0.2
-  restitution_pw: 0.9
-  side_wall_friction: 0.0        # stands in for the periodic depth
-  rolling_friction: 0.1786       # Lethe's constant rolling-resistance coefficient
+  wall_friction_coefficient: 0.2
+  wall_restitution: 0.9
+  side_wall_friction_coefficient: 0.0        # stands in for the periodic depth
+  rolling_friction_coefficient: 0.1786       # Lethe's constant rolling-resistance coefficient
   hopper_width_m: 0.12544
   depth_m: 0.0056
   outlet_width_m: 0.025088
@@ -35,23 +35,23 @@ fixed:
   max_time_s: 1.6                # 1.2 s of discharge: the steady window (20-80 %) is over by then
 
 factors:
-  - {name: friction_pp,    low: 0.1, high: 0.4,  unit: "-"}
-  - {name: restitution_pp, low: 0.5, high: 0.95, unit: "-"}
+  - {name: friction_coefficient,    low: 0.1, high: 0.4,  unit: "-"}
+  - {name: restitution, low: 0.5, high: 0.95, unit: "-"}
 
-responses: [mass_flow_rate_kg_s, discharged_mass_kg, bulk_density_kg_m3]
+responses: [mass_flow_kg_s, discharged_mass_kg, bulk_density_kg_m3]
 
 plans:
   - {name: lhs, design: latin_hypercube, n: 4, seed: 3}
 
 seed: 5
 executor: {kind: local, jobs: 2, threads_per_job: 1, timeout_s: 3600, retries: 0}
-# Mass flow in friction_pp alone: the four LHS runs show no restitution effect (as the thesis found),
+# Mass flow in friction_coefficient alone: the four LHS runs show no restitution effect (as the thesis found),
 # and friction + restitution on four points leaves one degree of freedom (Q^2 -0.27 measured).
-surrogate: {kind: polynomial, terms: [friction_pp], selection: null, q2_threshold: 0.0}
+surrogate: {kind: polynomial, terms: [friction_coefficient], selection: null, q2_threshold: 0.0}
 calibration: {verify: [min_f1], replicates: 1}
 
 targets:
-  - response: mass_flow_rate_kg_s
+  - response: mass_flow_kg_s
     file: ../lab_data/hopper_anand2008_summary.csv
     column: value
     where: {quantity: mass_flow_rate}

@@ -16,11 +16,11 @@ fixed:
   clump_count: 1800
   density_kg_m3: 2500
   young_modulus_Pa: 5.0e+6
-  friction_pw: 0.3
-  side_wall_friction: 0.3
-  rolling_friction: 0.02
-  restitution_pp: 0.5
-  restitution_pw: 0.5
+  wall_friction_coefficient: 0.3
+  side_wall_friction_coefficient: 0.3
+  rolling_friction_coefficient: 0.02
+  restitution: 0.5
+  wall_restitution: 0.5
   hopper_width_m: 0.16
   depth_m: 0.064
   hopper_wall_angle_rad: 0.0
@@ -32,7 +32,7 @@ fixed:
   max_time_s: 3.0
 
 factors:
-  - {name: friction_pp, low: 0.3, high: 0.6, unit: "-"}
+  - {name: friction_coefficient, low: 0.3, high: 0.6, unit: "-"}
 
 conditions:
   - {name: W28, outlet_width_m: 0.028}
@@ -40,7 +40,7 @@ conditions:
   - {name: W44, outlet_width_m: 0.044}
   - {name: W52, outlet_width_m: 0.052}
 
-responses: [mass_flow_rate_kg_s, bulk_density_kg_m3, discharged_fraction, repose_angle_rad]
+responses: [mass_flow_kg_s, bulk_density_kg_m3, discharged_fraction, repose_angle_rad]
 
 plans:
   - {name: sweep, design: full_factorial}
@@ -49,5 +49,5 @@ seed: 2
 executor: {kind: local, jobs: 2, threads_per_job: 1, timeout_s: 5400, retries: 0}
 
 report:
-  beverloo: {outlet: outlet_width_m, response: mass_flow_rate_kg_s, bulk_density: bulk_density_kg_m3,
+  beverloo: {outlet: outlet_width_m, response: mass_flow_kg_s, bulk_density: bulk_density_kg_m3,
              particle_size: size_m, depth: depth_m}

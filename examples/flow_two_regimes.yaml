@@ -10,17 +10,17 @@ scene: flow_device
 fidelity: test          # 300 rocks of 2 spheres, about 25 s a run
 
 factors:
-  - {name: friction_pp,      low: 0.2,  high: 0.8,  unit: "-"}
-  - {name: friction_pw,      low: 0.2,  high: 0.7,  unit: "-"}
-  - {name: rolling_friction, low: 0.0,  high: 0.2,  unit: "-"}
-  - {name: restitution_pp,   low: 0.2,  high: 0.8,  unit: "-"}
-  - {name: restitution_pw,   low: 0.2,  high: 0.9,  unit: "-"}
+  - {name: friction_coefficient,      low: 0.2,  high: 0.8,  unit: "-"}
+  - {name: wall_friction_coefficient,      low: 0.2,  high: 0.7,  unit: "-"}
+  - {name: rolling_friction_coefficient, low: 0.0,  high: 0.2,  unit: "-"}
+  - {name: restitution,   low: 0.2,  high: 0.8,  unit: "-"}
+  - {name: wall_restitution,   low: 0.2,  high: 0.9,  unit: "-"}
 
 conditions:
   - {name: plane35, plane_angle_rad: 0.6109}
   - {name: plane45, plane_angle_rad: 0.7854}
 
-responses: [mass_flow_rate_kg_s, repose_angle_rad, rebound_distance_m]
+responses: [mass_flow_kg_s, repose_angle_rad, rebound_distance_m]
 
 plans:
   - {name: screen, design: plackett_burman}
@@ -34,7 +34,7 @@ surrogate: {kind: polynomial, terms: screening, selection: backward, q2_threshol
 calibration: {verify: [min_f1], replicates: 2}
 
 targets:
-  - {response: mass_flow_rate_kg_s, file: ../lab_data/flow_device_twin_regimes.csv, per_condition: regime,
+  - {response: mass_flow_kg_s, file: ../lab_data/flow_device_twin_regimes.csv, per_condition: regime,
      column: mass_flow_rate_kg_s_mean, scatter_column: mass_flow_rate_kg_s_std, unit: kg/s}
   - {response: repose_angle_rad, file: ../lab_data/flow_device_twin_regimes.csv, per_condition: regime,
      column: repose_angle_deg_mean, scatter_column: repose_angle_deg_std, unit: deg}

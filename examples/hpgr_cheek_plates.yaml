@@ -15,7 +15,7 @@ fixed:
   steady_start_s: 0.2
 
 factors:
-  - {name: friction_pw, low: 0.6, high: 0.8, unit: "-"}
+  - {name: wall_friction_coefficient, low: 0.6, high: 0.8, unit: "-"}
 
 conditions:
   - {name: cheek_plates, edges: cheek_plates}

@@ -15,7 +15,7 @@ fidelity: test
 fixed:
   bond_model: moment
   rocks: 6
-  fraction_radius_m: 0.001
+  sphere_radius_m: 0.001
   cell_spheres: 300
   density_kg_m3: 2700            # copper ore
   bond_strength_distribution: weibull

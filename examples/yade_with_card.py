@@ -11,7 +11,7 @@ from yade.wrapper import Bo1_Wall_Aabb, ForceResetter, Ig2_Wall_Sphere_ScGeom, I
 rock = CardRock(sys.argv[1])
 side = 10 * rock.radius_m  # a cube of ten particle radii, densely packed at the card's resolution
 sp = pack.randomDensePack(pack.inAlignedBox((0, 0, 0), (side, side, side)), radius=rock.radius_m,
-                          rRelFuzz=rock.radius_spread, spheresInCell=300, returnSpherePack=True, seed=1)
+                          rRelFuzz=rock.sphere_radius_spread, spheresInCell=300, returnSpherePack=True, seed=1)
 ids = sp.toSimulation(material=rock.bonding_material())
 z_lo, z_hi = (min(O.bodies[i].state.pos[2] - O.bodies[i].shape.radius for i in ids),
               max(O.bodies[i].state.pos[2] + O.bodies[i].shape.radius for i in ids))

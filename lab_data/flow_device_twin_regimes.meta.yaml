@@ -1,8 +1,8 @@
 # Metadata for flow_device_twin_regimes.csv
 source: >-
   SYNTHETIC, not a measurement. Written by bench/flow_twin_regimes.py: the flow device
-  (yade_scenes/flow_device.py, fidelity test) run at known parameters friction_pp 0.45,
-  friction_pw 0.35, rolling_friction 0.08, restitution_pp 0.45, restitution_pw 0.6, three
+  (yade_scenes/flow_device.py, fidelity test) run at known parameters friction_coefficient 0.45,
+  wall_friction_coefficient 0.35, rolling_friction_coefficient 0.08, restitution 0.45, wall_restitution 0.6, three
   seeds per regime. It shows the format of a device measurement file and is the reference of
   examples/flow_two_regimes.yaml, which should recover those parameters.
 format: wide, one row per regime (flow condition); per response <response>_mean, _std, _n

@@ -90,7 +90,7 @@ def test_a_short_run_feeds_crushes_and_discharges_fragments(short_run):
     # spheres wholly inside their hosts fill less of them than a dense packing does (0.64)
     assert 0.1 < r["meta_solid_fraction"] < 0.64
     assert r["discharged_pieces"] >= 2 and r["product_bonded_fraction"] > 0  # fragments left the chamber
-    assert r["capacity_kg_s"] > 0 and r["product_p50_m"] > 0
+    assert r["mass_flow_kg_s"] > 0 and r["product_p50_m"] > 0
     for key in ("power_W", "mantle_force_N", "mantle_vertical_force_N", "hydroset_pressure_Pa", "specific_energy_J_kg"):
         assert math.isfinite(r[key]), key
     assert r["power_W"] > 0 and r["mantle_vertical_force_N"] > 0
@@ -107,7 +107,7 @@ def test_a_short_run_feeds_crushes_and_discharges_fragments(short_run):
     # every discharged piece is listed: those of the steady window give the run's own P50 and P80
     pieces = series[series.series == "product_pieces"]
     assert len(pieces) == r["discharged_pieces"]
-    steady = pieces[pieces.time_s >= r["capacity_window_start_s"] - 1e-12]
+    steady = pieces[pieces.time_s >= r["steady_window_start_s"] - 1e-12]
     for q, key in ((0.5, "product_p50_m"), (0.8, "product_p80_m")):
         assert cc.mass_percentile(steady.size_m, steady.mass_kg, q) == pytest.approx(r[key], rel=1e-9)
     # the final particles carry the size of their piece (what the report colours the crusher section by):
@@ -133,9 +133,9 @@ def test_a_free_mantle_spins_by_the_rocks_torque_and_yade_turns_it_so(short_run)
     assert out["status"] == "ok", out.get("reason")
     series = pd.read_csv(f"{out['run_dir']}/series.csv")
     machine, kin = series[series.series == "machine"], series[series.series == "kinematics"]
-    t, spin, torque = (machine[c].to_numpy() for c in ("time_s", "spin_rad_s", "spin_torque_N_m"))
+    t, spin, torque = (machine[c].to_numpy() for c in ("time_s", "spin_rad_s", "spin_torque_Nm"))
     params = json.loads((Path(out["run_dir"]) / "params.json").read_text())["params"]
-    inertia, drag = params["mantle_inertia_kg_m2"], params["bearing_drag_N_m_s"]
+    inertia, drag = params["mantle_inertia_kg_m2"], params["bearing_drag_Nm_s"]
     # the spin law: inertia x change of spin = the rocks' torque about the axis minus the bearing drag
     moving = t > params["mantle_start_s"] + 0.002
     dt = np.diff(t, prepend=0.0)

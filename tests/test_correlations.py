@@ -41,9 +41,9 @@ def test_the_beverloo_table_is_tabulated_from_the_runs_and_the_report_draws_the_
 
     study = load_study(ROOT / "examples" / "flow_beverloo.yaml", study_dir=tmp_path / "s")
     outlets = [c.values["outlet_width_m"] for c in study.conditions]
-    rows = [{"plan": "sweep", "point": point, "status": "ok", "friction_pp": mu, "condition": c.name,
+    rows = [{"plan": "sweep", "point": point, "status": "ok", "friction_coefficient": mu, "condition": c.name,
              "outlet_width_m": w, "bulk_density_kg_m3": 1500.0,
-             "mass_flow_rate_kg_s": float(beverloo_rate(w, C, 1.5, 1500.0, 0.008, 0.064))}
+             "mass_flow_kg_s": float(beverloo_rate(w, C, 1.5, 1500.0, 0.008, 0.064))}
             for point, (mu, C) in enumerate([(0.3, 0.58), (0.6, 0.50)]) for c, w in zip(study.conditions, outlets)]
     table = beverloo_table(study, pd.DataFrame(rows))
     assert table.C.tolist() == pytest.approx([0.58, 0.50], rel=1e-3)

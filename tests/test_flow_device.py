@@ -150,7 +150,7 @@ def friction_pair(tmp_path_factory):
     from dem_cal.trying import try_scene
 
     work = tmp_path_factory.mktemp("flow")
-    runs = {"low": {"friction_pp": 0.2, "friction_pw": 0.2}, "high": {"friction_pp": 0.9, "friction_pw": 0.9}}
+    runs = {"low": {"friction_coefficient": 0.2, "wall_friction_coefficient": 0.2}, "high": {"friction_coefficient": 0.9, "wall_friction_coefficient": 0.9}}
     with ThreadPoolExecutor(2) as pool:
         futures = {k: pool.submit(try_scene, "flow_device", v, "test", 1, work / k, 600) for k, v in runs.items()}
         out = {k: f.result() for k, f in futures.items()}
@@ -170,7 +170,7 @@ def test_mass_flow_is_steady_and_falls_when_friction_rises(friction_pair):
     low, high = friction_pair["low"], friction_pair["high"]
     for result in (low, high):
         assert result["responses"]["settled"] == 1.0 and result["diagnostics"]["end_reason"] == "settled"
-    assert high["responses"]["mass_flow_rate_kg_s"] < 0.85 * low["responses"]["mass_flow_rate_kg_s"]
+    assert high["responses"]["mass_flow_kg_s"] < 0.85 * low["responses"]["mass_flow_kg_s"]
     # steady: inside the reported window the discharge curve is a straight line
     for result in (low, high):
         w0, w1 = result["diagnostics"]["flow_window_s"]
@@ -181,7 +181,7 @@ def test_mass_flow_is_steady_and_falls_when_friction_rises(friction_pair):
         slope, icpt = np.polyfit(part.time_s, part.discharged_mass_kg, 1)
         resid = part.discharged_mass_kg - (slope * part.time_s + icpt)
         assert 1 - resid.var() / part.discharged_mass_kg.var() > 0.98
-        assert slope == pytest.approx(result["responses"]["mass_flow_rate_kg_s"], rel=1e-6)
+        assert slope == pytest.approx(result["responses"]["mass_flow_kg_s"], rel=1e-6)
 
 
 @requires_yade
@@ -200,7 +200,7 @@ def flow_study(tmp_path, **fixed):
 
     return write_study(tmp_path, {
         "name": "shapes", "scene": "flow_device", "fidelity": "test", "fixed": fixed,
-        "factors": [{"name": "friction_pp", "low": 0.2, "high": 0.6, "unit": "-"}],
+        "factors": [{"name": "friction_coefficient", "low": 0.2, "high": 0.6, "unit": "-"}],
         "plans": [{"name": "ff", "design": "full_factorial"}]})
 
 

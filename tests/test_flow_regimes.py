@@ -18,10 +18,10 @@ shallow,30,1.3,0.15,3,30,4,3
 STUDY = {
     "name": "regimes", "scene": "flow_device", "fidelity": "test",
     "fixed": {"clump_count": 150, "clump_spheres": 1, "shape_stl": "sphere.stl", "max_time_s": 2.5},
-    "factors": [{"name": "friction_pp", "low": 0.2, "high": 0.8, "unit": "-"},
-                {"name": "rolling_friction", "low": 0.0, "high": 0.2, "unit": "-"}],
+    "factors": [{"name": "friction_coefficient", "low": 0.2, "high": 0.8, "unit": "-"},
+                {"name": "rolling_friction_coefficient", "low": 0.0, "high": 0.2, "unit": "-"}],
     "conditions": [{"name": "steep", "plane_angle_rad": 0.698}, {"name": "shallow", "plane_angle_rad": 0.524}],
-    "responses": ["mass_flow_rate_kg_s", "repose_angle_rad"],
+    "responses": ["mass_flow_kg_s", "repose_angle_rad"],
     "plans": [{"name": "lhs", "design": "latin_hypercube", "n": 5, "seed": 2}],
     "seed": 4,
     "executor": {"jobs": 2, "timeout_s": 300, "retries": 0},
@@ -29,7 +29,7 @@ STUDY = {
     "surrogate": {"terms": "linear", "selection": None, "q2_threshold": -1.0e6},
     "calibration": {"verify": ["min_f1"], "replicates": 1, "budget": 0, "nsga2": {"pop_size": 16, "generations": 10}},
     "targets": [
-        {"response": "mass_flow_rate_kg_s", "file": "regimes.csv", "per_condition": "regime",
+        {"response": "mass_flow_kg_s", "file": "regimes.csv", "per_condition": "regime",
          "column": "mass_flow_rate_kg_s_mean", "scatter_column": "mass_flow_rate_kg_s_std", "unit": "kg/s"},
         {"response": "repose_angle_rad", "file": "regimes.csv", "per_condition": "regime",
          "column": "repose_angle_deg_mean", "scatter_column": "repose_angle_deg_std", "unit": "deg"},

@@ -139,7 +139,7 @@ def test_a_short_run_opens_the_floating_roll_and_passes_material(short_run):
     assert r["working_gap_m"] > 0.009 + 0.002  # away from the stop bars under load
     assert r["stop_bar_fraction"] < 0.5
     assert r["mass_flow_kg_s"] > 0 and r["flake_density_kg_m3"] > 0
-    for key in ("power_W", "pressing_force_N", "torque_fixed_N_m", "torque_floating_N_m", "specific_energy_J_kg",
+    for key in ("power_W", "pressing_force_N", "torque_fixed_Nm", "torque_floating_Nm", "specific_energy_J_kg",
                 "peak_pressure_Pa", "plug_flow_mass_flow_kg_s"):
         assert math.isfinite(r[key]), key
     assert r["power_W"] > 0 and r["pressing_force_N"] > 0
@@ -177,7 +177,7 @@ def test_breakable_rocks_break_in_the_nip(tmp_path):
     from dem_cal.trying import try_scene
 
     out = try_scene("hpgr", {"max_time_s": 0.3, "steady_start_s": 0.2, "breakable_fraction": 0.3,
-                             "fraction_radius_m": 0.0025}, "test", 2, tmp_path, 1800)
+                             "sphere_radius_m": 0.0025}, "test", 2, tmp_path, 1800)
     assert out["status"] == "ok", out.get("reason")
     r = out["responses"]
     assert r["working_gap_m"] > 0.009 and r["mass_flow_kg_s"] > 0

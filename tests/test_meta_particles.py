@@ -251,7 +251,7 @@ def test_a_single_particle_study_goes_from_plan_to_a_report_with_the_size_effect
     study = kumar_study(
         # one rock a run: with the moment bond one 9 mm and one 12 mm rock (seed 7) first broke at 352 and
         # 109 N, a single coarse rock being a draw; JCFpm's spread damage orders them by size
-        fixed={"rocks": 1, "fraction_radius_m": 0.001, "cell_spheres": 300, "loading_rate_m_s": 0.1,
+        fixed={"rocks": 1, "sphere_radius_m": 0.001, "cell_spheres": 300, "loading_rate_m_s": 0.1,
                "post_break_strain": 0.0, "bond_strength_distribution": "equal", "bond_model": "jcfpm"},
         conditions=[{"name": "small", "size_m": 0.009}, {"name": "large", "size_m": 0.012}],
         factors=[{"name": "bond_tensile_strength_Pa", "low": 1.0e7, "high": 3.0e7, "unit": "Pa"}],

@@ -16,7 +16,7 @@ STUDY = {
         {"name": "bond_tensile_strength_Pa", "low": 1.0e7, "high": 4.0e7, "unit": "Pa", "log": True},
         {"name": "young_modulus_Pa", "low": 1.5e10, "high": 6.0e10, "unit": "Pa", "log": True},
         {"name": "stiffness_ratio", "low": 0.15, "high": 0.45, "unit": "-"},
-        {"name": "friction_angle_rad", "low": 0.35, "high": 0.7, "unit": "rad"},
+        {"name": "friction_coefficient", "low": 0.37, "high": 0.84, "unit": "-"},
     ],
     "responses": ["tensile_strength_Pa", "apparent_young_modulus_Pa", "broken_bond_fraction"],
     "plans": [{"name": "screen", "design": "plackett_burman"},

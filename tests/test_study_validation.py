@@ -1,10 +1,12 @@
 """Study files: every bad input gives one clear error with file, key path and reason; nothing is written."""
 import copy
 import json
+import math
 import subprocess
 import sys
 
 import pytest
+import yaml
 
 from conftest import DEM_CAL, ROOT, brazilian_study, write_study
 from dem_cal import STUDY_SCHEMA, load_study
@@ -159,3 +161,80 @@ def test_try_refuses_shell_like_values(tmp_path):
 
 if __name__ == "__main__":
     sys.exit(pytest.main([__file__]))
+
+
+def test_old_names_load_under_the_current_ones_with_a_deprecation_message(tmp_path):
+    """A study written before the names were unified still loads: every old name is a declared alias, a
+    friction angle becomes its coefficient, and each old name used says so."""
+    from dem_cal.errors import DeprecatedName
+
+    study = brazilian_study(factors=[
+        {"name": "bond_tensile_strength_Pa", "low": 1.0e7, "high": 3.0e7, "unit": "Pa"},
+        {"name": "friction_angle_rad", "low": 0.4, "high": 0.7, "unit": "rad"}],
+        fixed={"radius_spread": 0.2}, plans=[{"name": "ff", "design": "full_factorial",
+                                              "factors": ["friction_angle_rad"]}])
+    with pytest.warns(DeprecatedName) as caught:
+        loaded = load_study(write_study(tmp_path, study))
+    friction = loaded.factors[1]
+    assert (friction.name, friction.unit) == ("friction_coefficient", "-")
+    assert (friction.low, friction.high) == pytest.approx((math.tan(0.4), math.tan(0.7)))
+    assert loaded.fixed["sphere_radius_spread"] == 0.2 and "radius_spread" not in loaded.fixed
+    assert loaded.plans[0]["factors"] == ["friction_coefficient"]
+    said = " ".join(str(w.message) for w in caught)
+    assert "'friction_angle_rad' is the old name of 'friction_coefficient'" in said and "tan" in said
+    assert "'radius_spread' is the old name of 'sphere_radius_spread'" in said
+    out = subprocess.run([*DEM_CAL, "check", str(tmp_path / "study.yaml")], capture_output=True, text=True, cwd=ROOT)
+    assert out.returncode == 0 and "dem-cal: deprecated name:" in out.stderr and "Traceback" not in out.stderr
+    from dem_cal.scenes import load_scene
+    from dem_cal.trying import scene_params
+
+    with pytest.warns(DeprecatedName):
+        params = scene_params(load_scene("flow_device"), {"friction_pp": 0.3}, "test")
+    assert params["friction_coefficient"] == 0.3 and "friction_pp" not in params
+
+
+def test_old_response_names_and_an_old_card_load_too(tmp_path):
+    from dem_cal.errors import DeprecatedName
+
+    flow = {"name": "flow", "scene": "flow_device", "fidelity": "test",
+            "fixed": {"restitution_pp": 0.4, "side_wall_friction": 0.2},
+            "factors": [{"name": "friction_pp", "low": 0.2, "high": 0.6, "unit": "-"}],
+            "responses": ["mass_flow_rate_kg_s"], "plans": [{"name": "ff", "design": "full_factorial"}],
+            "targets": [{"response": "mass_flow_rate_kg_s", "value": 0.08, "unit": "kg/s", "tolerance": 0.1}]}
+    with pytest.warns(DeprecatedName):
+        loaded = load_study(write_study(tmp_path, flow))
+    assert loaded.responses == ["mass_flow_kg_s"] and loaded.targets[0].response == "mass_flow_kg_s"
+    assert loaded.fixed["restitution"] == 0.4 and loaded.fixed["side_wall_friction_coefficient"] == 0.2
+    assert loaded.factors[0].name == "friction_coefficient"
+    from dem_cal.cards import CARD_FORMAT, CARD_VERSION
+    from dem_cal.scenes import load_scene
+
+    size = load_scene("brazilian").defaults("default")  # a card written with the old names, at this resolution
+    resolution = {"particle_radius_m": {"value": size["sphere_radius_m"], "unit": "m"},
+                  "radius_spread": {"value": size["sphere_radius_spread"], "unit": "-"}}
+    card = tmp_path / "old_card.yaml"
+    card.write_text(yaml.safe_dump({
+        "format": CARD_FORMAT, "version": CARD_VERSION,
+        "parameters": {"friction_angle_rad": {"value": 0.55, "unit": "rad"},
+                       "young_modulus_Pa": {"value": 6.3e10, "unit": "Pa"}},
+        "resolution": {"fidelity": "default", "scenes": {"brazilian": resolution}}}))
+    verify = {"name": "card", "scene": "brazilian", "fidelity": "default", "material": card.name,
+              "responses": ["tensile_strength_Pa"]}
+    with pytest.warns(DeprecatedName, match="friction_angle_rad"):
+        loaded = load_study(write_study(tmp_path, verify, "verify.yaml"))
+    assert loaded.fixed["friction_coefficient"] == pytest.approx(math.tan(0.55))
+
+
+def test_one_vocabulary_across_scenes():
+    """No scene declares a name another scene retired; a unit suffix means one unit everywhere (N/m is
+    `_N_m`, a torque's N m is `_Nm`)."""
+    from dem_cal.scenes import available_scenes, load_scene
+    from dem_cal.units import unit_from_name
+
+    decls = [load_scene(n) for n in available_scenes()]
+    retired = {old for d in decls for old in d.aliases}
+    for d in decls:
+        names = {**{n: p.unit for n, p in d.parameters.items()}, **{n: r.get("unit", "-") for n, r in d.responses.items()}}
+        assert not retired & set(names), (d.name, retired & set(names))
+        for name, unit in names.items():
+            assert unit_from_name(name) in ("-", unit), (d.name, name, unit)

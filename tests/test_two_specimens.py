@@ -56,7 +56,7 @@ def test_each_condition_runs_its_own_scene_with_the_shared_factors(tmp_path):
      "not a parameter of scene 'ucs'"),
     (lambda s: s["targets"][1].update(condition="disc"), "targets[1].response",
      "no condition it applies to measures 'ucs_Pa'"),
-    (lambda s: s["responses"].append("mass_flow_rate_kg_s"), "responses[4]", "not a response of scene"),
+    (lambda s: s["responses"].append("mass_flow_kg_s"), "responses[4]", "not a response of scene"),
 ])
 def test_a_test_that_cannot_measure_or_take_a_value_is_refused_by_name(tmp_path, change, where, words):
     data = json.loads(json.dumps(STUDY))

@@ -6,8 +6,8 @@ machine-readable copy with units, defaults and allowed ranges):
 * Specimen: a disc of diameter ``diameter_m`` and thickness ``thickness_m``
   (axis along y), flattened at top and bottom over a loading arc of
   ``2 * flat_half_angle_rad`` (a flat disc does not roll; docs/yade_notes.md).  Fraction
-  particles have mean radius ``particle_radius_m`` with a uniform spread of
-  +-``radius_spread`` (relative), densely packed by YADE's ``randomDensePack``
+  particles have mean radius ``sphere_radius_m`` with a uniform spread of
+  +-``sphere_radius_spread`` (relative), densely packed by YADE's ``randomDensePack``
   and cached per geometry and seed.
 * Bonds: ``bond_model`` (bonds.py): ``jcfpm`` (no moments) or ``moment`` (a
   parallel-bond-style bond of radius ``bond_radius_ratio`` x min(R1, R2)
@@ -102,7 +102,7 @@ def test_disc(ctx, seed):
     left = [b.id for b in disc.spheres if abs(b.state.pos[2]) < band and b.state.pos[0] < -radius + 2.5 * r_mean]
     right = [b.id for b in disc.spheres if abs(b.state.pos[2]) < band and b.state.pos[0] > radius - 2.5 * r_mean]
     if not left or not right:
-        raise SceneFailure("bad_params", "no particle at an end of the horizontal diameter: lower particle_radius_m")
+        raise SceneFailure("bad_params", "no particle at an end of the horizontal diameter: lower sphere_radius_m")
 
     def width():
         return float(np.mean([O.bodies[i].state.pos[0] for i in right]) - np.mean([O.bodies[i].state.pos[0]

@@ -162,7 +162,7 @@ class MantleControl:
         self.k, self.id, self.members = k, mantle_id, members
         self.spin_mode = p["mantle_spin"]
         self.spin = 2 * math.pi * p["mantle_spin_Hz"] if self.spin_mode == "set" else 0.0
-        self.inertia, self.drag = p["mantle_inertia_kg_m2"], p["bearing_drag_N_m_s"]
+        self.inertia, self.drag = p["mantle_inertia_kg_m2"], p["bearing_drag_Nm_s"]
         self.q0 = O.bodies[mantle_id].state.ori
         self.p0 = np.array(O.bodies[mantle_id].state.pos)
         self.a0 = k.axis(0.0)  # the facets were built leaning to a close side at azimuth 0
@@ -325,16 +325,16 @@ def simulate(ctx):
     with ctx.timer("templates_s"):
         template = clump_templates.scene_template(p["shape_stl"], p["clump_spheres"], SHAPES_DIR)
     with ctx.timer("packing_cell_s"):  # before anything else: the packing cell is built in a reset scene
-        cell = meta_particles.periodic_cell(p["fraction_radius_m"], 1.0, 0.0, 0.2, int(p["cell_spheres"]), ctx.seed)
+        cell = meta_particles.periodic_cell(p["sphere_radius_m"], 1.0, 0.0, 0.2, int(p["cell_spheres"]), ctx.seed)
     mu = math.atan
     soft = p["modulus_reduction"]  # the modulus and the bond strengths together: the same strain to break
     E, nu, strength = p["young_modulus_Pa"] / soft, p["poisson_ratio"], p["bond_tensile_strength_Pa"] / soft
-    rock = O.materials.append(FrictMat(young=E, poisson=nu, density=p["density_kg_m3"], frictionAngle=mu(p["friction_pp"])))
-    liner = O.materials.append(FrictMat(young=E, poisson=nu, density=7800.0, frictionAngle=mu(p["friction_pw"])))
-    side = O.materials.append(FrictMat(young=E, poisson=nu, density=7800.0, frictionAngle=mu(p["side_wall_friction"])))
+    rock = O.materials.append(FrictMat(young=E, poisson=nu, density=p["density_kg_m3"], frictionAngle=mu(p["friction_coefficient"])))
+    liner = O.materials.append(FrictMat(young=E, poisson=nu, density=7800.0, frictionAngle=mu(p["wall_friction_coefficient"])))
+    side = O.materials.append(FrictMat(young=E, poisson=nu, density=7800.0, frictionAngle=mu(p["side_wall_friction_coefficient"])))
     e = p["restitution"]
     mindlin = Ip2_FrictMat_FrictMat_MindlinPhys(en=MatchMaker(algo="val", val=e), es=MatchMaker(algo="val", val=e))
-    bonder = bonds.Bonder(p["bond_model"], rock, E, p["stiffness_ratio"], mu(p["friction_pp"]), p["density_kg_m3"],
+    bonder = bonds.Bonder(p["bond_model"], rock, E, p["stiffness_ratio"], mu(p["friction_coefficient"]), p["density_kg_m3"],
                           strength, p["bond_shear_ratio"] * strength, p["interaction_range"], p["bond_radius_ratio"])
     feed = rock_feed.Feed(p, template, O.materials[rock], rng, (cell, bonder), one_by_one=True)
     with ctx.timer("build_s"):
@@ -544,9 +544,9 @@ def respond(ctx, p, k, rows, kin, product, residence, break_z, bonds_made, feed,
     css_meas, oss_meas = k.gaps(0.0, gamma_meas)
     res = float(np.mean(residence)) if residence else float("nan")
     responses = {
-        "capacity_kg_s": capacity, "capacity_t_h": capacity * 3.6,
-        "capacity_window_start_s": float(ts[0]), "capacity_window_end_s": float(ts[-1]),
-        "steady_cycles": float(cycles),
+        "mass_flow_kg_s": capacity, "throughput_t_h": capacity * 3.6,
+        "steady_window_start_s": float(ts[0]), "steady_window_end_s": float(ts[-1]),
+        "steady_cycles": float(cycles), "simulated_time_s": float(O.time),
         "product_p50_m": cc.mass_percentile(sizes, masses, 0.5), "product_p80_m": cc.mass_percentile(sizes, masses, 0.8),
         "product_passing_css": float(masses[sizes <= p["css_m"]].sum() / masses.sum()) if len(masses) else float("nan"),
         "product_bonded_fraction": float(masses[np.array([x[3] for x in in_window], bool)].sum() / masses.sum())
@@ -572,8 +572,8 @@ def respond(ctx, p, k, rows, kin, product, residence, break_z, bonds_made, feed,
     }
     ctx.add_series("machine", ["time_s", "discharged_mass_kg", "fed_mass_kg", "chamber_mass_kg", "intact_bonds",
                                "broken_bonds", "power_W", "force_x_N", "force_y_N", "hydroset_force_N", "spin_rad_s",
-                               "close_azimuth_rad", "spheres", "hopper_full", "spin_torque_N_m"], rows.tolist())
-    sieves = np.geomspace(max(p["fraction_radius_m"], 1e-4), 2 * p["size_m"] * (1 + p["size_spread"]), 12)
+                               "close_azimuth_rad", "spheres", "hopper_full", "spin_torque_Nm"], rows.tolist())
+    sieves = np.geomspace(max(p["sphere_radius_m"], 1e-4), 2 * p["size_m"] * (1 + p["size_spread"]), 12)
     passing = [float(masses[sizes <= s].sum() / masses.sum()) if len(masses) else float("nan") for s in sieves]
     ctx.add_series("product_psd", ["sieve_m", "passing"], list(zip(sieves.tolist(), passing)))
     # every discharged piece, so runs (seeds) can be pooled into one product

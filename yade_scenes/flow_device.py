@@ -199,11 +199,11 @@ def simulate(ctx):
 
     mu = lambda key: math.atan(p[key])  # noqa: E731 - friction coefficient -> angle
     rock = O.materials.append(FrictMat(young=p["young_modulus_Pa"], poisson=p["poisson_ratio"],
-                                       density=p["density_kg_m3"], frictionAngle=mu("friction_pp")))
+                                       density=p["density_kg_m3"], frictionAngle=mu("friction_coefficient")))
     wall = O.materials.append(FrictMat(young=p["young_modulus_Pa"], poisson=p["poisson_ratio"],
-                                       density=7800.0, frictionAngle=mu("friction_pw")))
+                                       density=7800.0, frictionAngle=mu("wall_friction_coefficient")))
     side = O.materials.append(FrictMat(young=p["young_modulus_Pa"], poisson=p["poisson_ratio"],
-                                       density=7800.0, frictionAngle=mu("side_wall_friction")))
+                                       density=7800.0, frictionAngle=mu("side_wall_friction_coefficient")))
     d_max = p["size_m"] * (1 + p["size_spread"])
     g = Geometry(p, d_max)
     with ctx.timer("build_s"):
@@ -217,7 +217,7 @@ def simulate(ctx):
     markers = pick_markers(g, centres0)
     r_member = float(np.min(template["radii"])) * p["size_m"]
 
-    e_pp, e_pw = p["restitution_pp"], p["restitution_pw"]
+    e_pp, e_pw = p["restitution"], p["wall_restitution"]
     pairs = lambda a, b: MatchMaker(matches=[(rock, rock, a), (rock, wall, b), (rock, side, b)])  # noqa: E731
     O.engines = [
         ForceResetter(),
@@ -226,11 +226,11 @@ def simulate(ctx):
             [Ig2_Sphere_Sphere_ScGeom(), Ig2_Facet_Sphere_ScGeom(), Ig2_Wall_Sphere_ScGeom()],
             [Ip2_FrictMat_FrictMat_MindlinPhys(
                 en=pairs(e_pp, e_pw), es=pairs(e_pp, e_pw),
-                frictAngle=MatchMaker(matches=[(rock, rock, mu("friction_pp")), (rock, wall, mu("friction_pw")),
-                                               (rock, side, mu("side_wall_friction"))]),
-                eta=p["rolling_friction"],
+                frictAngle=MatchMaker(matches=[(rock, rock, mu("friction_coefficient")), (rock, wall, mu("wall_friction_coefficient")),
+                                               (rock, side, mu("side_wall_friction_coefficient"))]),
+                eta=p["rolling_friction_coefficient"],
                 krot=p["rolling_stiffness_factor"] * p["young_modulus_Pa"] * r_member ** 3)],
-            [Law2_ScGeom_MindlinPhys_Mindlin(includeMoment=p["rolling_friction"] > 0)],
+            [Law2_ScGeom_MindlinPhys_Mindlin(includeMoment=p["rolling_friction_coefficient"] > 0)],
         ),
         NewtonIntegrator(damping=0.0, gravity=(0, 0, -9.81)),  # no numerical damping in a flow (docs/yade_notes.md)
     ]
@@ -305,7 +305,7 @@ def simulate(ctx):
     ctx.add_series("final_state", ["x_m", "y_m", "z_m", "size_m"],
                    [(float(a), float(b), float(c), float(di)) for (a, b, c), di in zip(pos, sizes)])
     responses = {
-        "mass_flow_rate_kg_s": rate,
+        "mass_flow_kg_s": rate,
         "repose_angle_rad": angle,
         "repose_angle_linear_rad": flow_measures.repose_linear(xs, hs),
         "discharged_mass_kg": float(masses[discharged].sum()),

@@ -64,7 +64,7 @@ def rock_material(p: dict):
     contact stress, so a loaded bed compacts and dissipates instead of storing the roll force elastically)."""
     from yade.wrapper import FrictMat, FrictMatCDM
     common = dict(young=p["young_modulus_Pa"], poisson=p["poisson_ratio"], density=p["density_kg_m3"],
-                  frictionAngle=math.atan(p["friction_pp"]))
+                  frictionAngle=math.atan(p["friction_coefficient"]))
     if p["contact_model"] == "hertz_mindlin":
         return FrictMat(**common)
     return FrictMatCDM(sigmaMax=p["contact_yield_stress_Pa"], alpha=p["asperity_cone_angle_rad"], c1=0.0, c2=0.0,
@@ -277,25 +277,25 @@ def simulate(ctx):
     cell = None
     if p["breakable_fraction"] > 0:  # before anything else: the packing cell is built in a reset scene
         with ctx.timer("packing_cell_s"):
-            cell = meta_particles.periodic_cell(p["fraction_radius_m"], 1.0, 0.0, 0.2, int(p["cell_spheres"]), ctx.seed)
+            cell = meta_particles.periodic_cell(p["sphere_radius_m"], 1.0, 0.0, 0.2, int(p["cell_spheres"]), ctx.seed)
     mu = math.atan
     if p["contact_model"] not in CONTACT_MODELS:
         raise SceneFailure("bad_params", "contact_model must be one of %s" % (CONTACT_MODELS,))
     rock = O.materials.append(rock_material(p))
     roll_mat = O.materials.append(FrictMat(young=p["young_modulus_Pa"], poisson=p["poisson_ratio"],
-                                           density=7800.0, frictionAngle=mu(p["friction_pw"])))
+                                           density=7800.0, frictionAngle=mu(p["wall_friction_coefficient"])))
     side = O.materials.append(FrictMat(young=p["young_modulus_Pa"], poisson=p["poisson_ratio"],
-                                       density=7800.0, frictionAngle=mu(p["side_wall_friction"])))
+                                       density=7800.0, frictionAngle=mu(p["side_wall_friction_coefficient"])))
     r_member = float(np.min(template["radii"])) * p["size_m"] * (1 - p["size_spread"])
     e = p["restitution"]
     mindlin = Ip2_FrictMat_FrictMat_MindlinPhys(
         en=MatchMaker(algo="val", val=e), es=MatchMaker(algo="val", val=e),
-        frictAngle=MatchMaker(matches=[(rock, rock, mu(p["friction_pp"])), (rock, roll_mat, mu(p["friction_pw"])),
-                                       (rock, side, mu(p["side_wall_friction"]))], algo="min"),
-        eta=p["rolling_friction"], krot=p["rolling_stiffness_factor"] * p["young_modulus_Pa"] * r_member ** 3)
+        frictAngle=MatchMaker(matches=[(rock, rock, mu(p["friction_coefficient"])), (rock, roll_mat, mu(p["wall_friction_coefficient"])),
+                                       (rock, side, mu(p["side_wall_friction_coefficient"]))], algo="min"),
+        eta=p["rolling_friction_coefficient"], krot=p["rolling_stiffness_factor"] * p["young_modulus_Pa"] * r_member ** 3)
     ig2 = Ig2_Sphere_Sphere_ScGeom()
     aabb = Bo1_Sphere_Aabb()
-    ip2s, law2s = [mindlin], [Law2_ScGeom_MindlinPhys_Mindlin(includeMoment=p["rolling_friction"] > 0)]
+    ip2s, law2s = [mindlin], [Law2_ScGeom_MindlinPhys_Mindlin(includeMoment=p["rolling_friction_coefficient"] > 0)]
     if p["contact_model"] == "conical_damage":  # every rock contact (with rocks, rolls, walls) yields at the cap
         from yade.wrapper import (Ip2_FrictMat_FrictMatCDM_MindlinPhysCDM, Ip2_FrictMatCDM_FrictMatCDM_MindlinPhysCDM,
                                   Law2_ScGeom_MindlinPhysCDM_HertzMindlinCDM)
@@ -307,7 +307,7 @@ def simulate(ctx):
     r_min = r_member
     engines = []
     if cell is not None:
-        bonder = bonds.Bonder(p["bond_model"], rock, p["young_modulus_Pa"], p["stiffness_ratio"], mu(p["friction_pp"]),
+        bonder = bonds.Bonder(p["bond_model"], rock, p["young_modulus_Pa"], p["stiffness_ratio"], mu(p["friction_coefficient"]),
                               p["density_kg_m3"], p["bond_tensile_strength_Pa"],
                               p["bond_shear_ratio"] * p["bond_tensile_strength_Pa"], p["interaction_range"],
                               p["bond_radius_ratio"])
@@ -459,7 +459,7 @@ def respond(ctx, p, m, roll, passed, maps, map_force_check, flake_samples, passe
     centre = across[len(across) // 3: len(across) - len(across) // 3]
     edge = np.concatenate([across[:1], across[-1:]])
     ctx.add_series("roll", ["time_s", "floating_position_m", "floating_velocity_m_s", "gap_m", "particle_force_N",
-                            "hydraulic_force_N", "torque_fixed_N_m", "torque_floating_N_m", "on_stop_bars"],
+                            "hydraulic_force_N", "torque_fixed_Nm", "torque_floating_Nm", "on_stop_bars"],
                    roll.tolist())
     ctx.add_series("throughput", ["time_s", "passed_mass_kg", "bypass_mass_kg"], passed.tolist())
     map_rows, profile_rows, width_rows = [], [], []
@@ -492,8 +492,8 @@ def respond(ctx, p, m, roll, passed, maps, map_force_check, flake_samples, passe
         "pressing_force_N": force,
         "specific_pressing_force_Pa": force / (2 * m.R * m.b),
         "hydraulic_force_N": float(roll[steady, 5].mean()),
-        "torque_fixed_N_m": t_fix,
-        "torque_floating_N_m": t_flo,
+        "torque_fixed_Nm": t_fix,
+        "torque_floating_Nm": t_flo,
         "power_W": power,
         "specific_energy_J_kg": power / rate if rate > 0 else float("nan"),
         "peak_pressure_Pa": float(normal.max()) if len(normal) else float("nan"),

@@ -35,12 +35,12 @@ import clump_templates
 MIN_TRIM = 0.5  # a protruding sphere trimmed below this share of its radius is left out
 
 
-def fraction_radii(n, radius_m, fine_size_ratio, fine_volume_fraction, radius_spread, rng):
+def fraction_radii(n, radius_m, fine_size_ratio, fine_volume_fraction, sphere_radius_spread, rng):
     """Radii of ``n`` fraction spheres drawn from the distribution.
 
     Coarse spheres of radius ``radius_m`` and, when ``fine_volume_fraction`` > 0,
     fines of radius ``fine_size_ratio * radius_m`` making that fraction of the
-    solid volume (bimodal).  Each mode is uniform within +-``radius_spread``
+    solid volume (bimodal).  Each mode is uniform within +-``sphere_radius_spread``
     (relative): spread > 0 with no fines is the "wide" distribution.
     """
     if not 0.0 <= fine_volume_fraction < 1.0:
@@ -51,7 +51,7 @@ def fraction_radii(n, radius_m, fine_size_ratio, fine_volume_fraction, radius_sp
     p_fine = ratio / (1.0 + ratio)
     fine = rng.random(n) < p_fine
     base = np.where(fine, r_fine, radius_m)
-    return base * (1.0 + radius_spread * rng.uniform(-1.0, 1.0, n))
+    return base * (1.0 + sphere_radius_spread * rng.uniform(-1.0, 1.0, n))
 
 
 def _loose_cloud(radii, solid_fraction, rng):
@@ -77,7 +77,7 @@ def _loose_cloud(radii, solid_fraction, rng):
     return centres, edge
 
 
-def periodic_cell(radius_m, fine_size_ratio, fine_volume_fraction, radius_spread, spheres, seed):
+def periodic_cell(radius_m, fine_size_ratio, fine_volume_fraction, sphere_radius_spread, spheres, seed):
     """A dense periodic packing: (centres (n, 3), radii (n,), cell edges (3,)) in m; cached on disk.
 
     Frictionless isotropic compression (``PeriTriaxController``, strain rate
@@ -90,7 +90,7 @@ def periodic_cell(radius_m, fine_size_ratio, fine_volume_fraction, radius_spread
     import scene_kit
 
     key = {"kind": "meta_particle_cell", "radius_m": radius_m, "fine_size_ratio": fine_size_ratio,
-           "fine_volume_fraction": fine_volume_fraction, "radius_spread": radius_spread,
+           "fine_volume_fraction": fine_volume_fraction, "sphere_radius_spread": sphere_radius_spread,
            "spheres": int(spheres), "seed": int(seed)}
 
     def build():
@@ -102,7 +102,7 @@ def periodic_cell(radius_m, fine_size_ratio, fine_volume_fraction, radius_spread
         O = scene_kit.O
         O.reset()
         rng = np.random.default_rng(seed)
-        radii = fraction_radii(int(spheres), radius_m, fine_size_ratio, fine_volume_fraction, radius_spread, rng)
+        radii = fraction_radii(int(spheres), radius_m, fine_size_ratio, fine_volume_fraction, sphere_radius_spread, rng)
         centres, edge = _loose_cloud(radii, 0.25, rng)
         young = 1.0e8
         O.periodic = True

@@ -127,18 +127,18 @@ def build_rock(ctx, cell, k, rng):
     centres, radii = meta_particles.fill(meta_particles.stl_depth(tri, seed=k), verts.min(axis=0),
                                          verts.max(axis=0), cell, rng, p["surface_protrusion"])
     if len(radii) < 8:
-        raise SceneFailure("bad_params", "only %d fraction spheres fit a %.3g m rock: lower fraction_radius_m"
+        raise SceneFailure("bad_params", "only %d fraction spheres fit a %.3g m rock: lower sphere_radius_m"
                            % (len(radii), p["size_m"]))
     volume = clump_templates.mesh_volume(tri)
     centres[:, 2] -= (centres[:, 2] - radii).min()  # resting on the bottom platen
     height = float((centres[:, 2] + radii).max())
 
     contact = O.materials.append(FrictMat(young=p["young_modulus_Pa"], poisson=p["poisson_ratio"],
-                                          frictionAngle=p["friction_angle_rad"], density=p["density_kg_m3"]))
+                                          frictionAngle=math.atan(p["friction_coefficient"]), density=p["density_kg_m3"]))
     platen = O.materials.append(FrictMat(young=p["young_modulus_Pa"], poisson=p["poisson_ratio"],
-                                         frictionAngle=p["platen_friction_angle_rad"], density=7800.0))
+                                         frictionAngle=math.atan(p["platen_friction_coefficient"]), density=7800.0))
     bonder = bonds.Bonder(p["bond_model"], contact, p["young_modulus_Pa"], p["stiffness_ratio"],
-                          p["friction_angle_rad"], p["density_kg_m3"], p["bond_tensile_strength_Pa"],
+                          math.atan(p["friction_coefficient"]), p["density_kg_m3"], p["bond_tensile_strength_Pa"],
                           p["bond_shear_ratio"] * p["bond_tensile_strength_Pa"], p["interaction_range"],
                           p["bond_radius_ratio"])
     hertz, hertz_law = bonds.hertz_mindlin(p["restitution"])
@@ -257,8 +257,8 @@ def simulate(ctx):
     p = ctx.params
     rng = np.random.default_rng(ctx.seed)
     with ctx.timer("packing_s"):
-        cell = meta_particles.periodic_cell(p["fraction_radius_m"], p["fine_size_ratio"], p["fine_volume_fraction"],
-                                            p["radius_spread"], p["cell_spheres"], seed=0)
+        cell = meta_particles.periodic_cell(p["sphere_radius_m"], p["fine_size_ratio"], p["fine_volume_fraction"],
+                                            p["sphere_radius_spread"], p["cell_spheres"], seed=0)
     sieves = [p["size_m"] * s for s in SIEVES_RELATIVE]
     curves, table, pooled = [], [], []
     t_step, t_check = 0.0, 0.0

@@ -26,13 +26,13 @@ HEALTH_EVERY_CHUNKS = 6   # health check every 300 steps
 MAJOR_FRAGMENT = 0.1      # a fragment of at least this share of the specimen's mass
 
 
-def packing_cell_spheres(volume_m3, particle_radius_m):
+def packing_cell_spheres(volume_m3, sphere_radius_m):
     """Spheres in the periodic cell that is packed once and repeated over the specimen.
 
     About as many as the specimen holds, between 500 and 2000: the cost of the
     packing grows with the cell, its periodic artefacts shrink with it.
     """
-    estimate = 0.62 * volume_m3 / (4.0 / 3.0 * math.pi * particle_radius_m ** 3)
+    estimate = 0.62 * volume_m3 / (4.0 / 3.0 * math.pi * sphere_radius_m ** 3)
     return int(min(2000, max(500, estimate)))
 
 
@@ -41,11 +41,11 @@ def dense_packing(ctx, key, shape, volume_m3, seed):
     from yade import pack
 
     p = ctx.params
-    key = {**key, "particle_radius_m": p["particle_radius_m"], "radius_spread": p["radius_spread"],
-           "seed": seed, "cell_spheres": packing_cell_spheres(volume_m3, p["particle_radius_m"])}
+    key = {**key, "sphere_radius_m": p["sphere_radius_m"], "sphere_radius_spread": p["sphere_radius_spread"],
+           "seed": seed, "cell_spheres": packing_cell_spheres(volume_m3, p["sphere_radius_m"])}
 
     def build():
-        return pack.randomDensePack(shape, radius=p["particle_radius_m"], rRelFuzz=p["radius_spread"],
+        return pack.randomDensePack(shape, radius=p["sphere_radius_m"], rRelFuzz=p["sphere_radius_spread"],
                                     spheresInCell=key["cell_spheres"], returnSpherePack=True, seed=seed + 1)
 
     with ctx.timer("packing_s"):
@@ -104,14 +104,14 @@ class Specimen:
         p = self.p = ctx.params
         self.ctx = ctx
         contact = O.materials.append(FrictMat(young=p["young_modulus_Pa"], poisson=p["poisson_ratio"],
-                                              frictionAngle=p["friction_angle_rad"], density=p["density_kg_m3"]))
+                                              frictionAngle=math.atan(p["friction_coefficient"]), density=p["density_kg_m3"]))
         self.bonder = bonds.Bonder(p["bond_model"], contact, p["young_modulus_Pa"], p["stiffness_ratio"],
-                                   p["friction_angle_rad"], p["density_kg_m3"], p["bond_tensile_strength_Pa"],
+                                   math.atan(p["friction_coefficient"]), p["density_kg_m3"], p["bond_tensile_strength_Pa"],
                                    p["bond_shear_strength_Pa"], p["interaction_range"], p["bond_radius_ratio"])
         sp.toSimulation(material=self.bonder.bonding_material())
         self.spheres = [b for b in O.bodies]
         if len(self.spheres) < 20:
-            raise SceneFailure("bad_params", "only %d particles fit the specimen: lower particle_radius_m"
+            raise SceneFailure("bad_params", "only %d particles fit the specimen: lower sphere_radius_m"
                                % len(self.spheres))
         self.r_mean = float(np.mean([b.shape.radius for b in self.spheres]))
         grip = p["grip_layers"] * 2.0 * self.r_mean

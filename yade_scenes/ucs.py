@@ -4,7 +4,7 @@ Spec sheet (``ucs.json`` is the machine-readable copy with units, defaults and r
 
 * Specimen: a cylinder of diameter ``diameter_m`` and height ``height_m``
   (axis z; ISRM asks for a height of 2-2.5 diameters), of fraction particles of
-  mean radius ``particle_radius_m`` with a uniform spread of +-``radius_spread``,
+  mean radius ``sphere_radius_m`` with a uniform spread of +-``sphere_radius_spread``,
   densely packed by YADE's ``randomDensePack`` and cached per geometry and seed.
 * Bonds: ``bond_model`` (bonds.py): ``jcfpm`` or ``moment``, made in the first
   step between every pair within ``interaction_range`` times the sum of radii,
@@ -78,7 +78,7 @@ def test_cylinder(ctx, seed):
     mantle = [b.id for b in cyl.spheres if abs(b.state.pos[2]) < p["height_m"] / 6.0
               and math.hypot(b.state.pos[0], b.state.pos[1]) > radius - 1.5 * cyl.r_mean]
     if len(mantle) < 3:
-        raise SceneFailure("bad_params", "too few particles on the mantle at mid-height: lower particle_radius_m")
+        raise SceneFailure("bad_params", "too few particles on the mantle at mid-height: lower sphere_radius_m")
     r0 = np.array([math.hypot(O.bodies[i].state.pos[0], O.bodies[i].state.pos[1]) for i in mantle])
     z_top = float(np.mean([O.bodies[i].state.pos[2] for i in cyl.top]))
     z_bottom = float(np.mean([O.bodies[i].state.pos[2] for i in cyl.bottom]))

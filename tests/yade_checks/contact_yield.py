@@ -18,7 +18,7 @@ from yade.wrapper import (FrictMat, Ig2_Facet_Sphere_ScGeom, Ig2_Sphere_Sphere_S
                           Law2_ScGeom_MindlinPhys_Mindlin, Law2_ScGeom_MindlinPhysCDM_HertzMindlinCDM,
                           ForceResetter, InsertionSortCollider, Bo1_Sphere_Aabb, Bo1_Facet_Aabb, NewtonIntegrator)
 
-p = {"young_modulus_Pa": 3.0e10, "poisson_ratio": 0.25, "density_kg_m3": 2800.0, "friction_pp": 0.5,
+p = {"young_modulus_Pa": 3.0e10, "poisson_ratio": 0.25, "density_kg_m3": 2800.0, "friction_coefficient": 0.5,
      "contact_model": sys.argv[1], "contact_yield_stress_Pa": float(sys.argv[2]), "asperity_cone_angle_rad": 1.4}
 r, depth, v = 0.005, 2.0e-4, 0.01
 rock = O.materials.append(hpgr.rock_material(p))
