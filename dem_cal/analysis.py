@@ -25,7 +25,6 @@ from scipy import stats
 from doe.screening import interaction_effects, lenth, main_effects
 from dem_cal.errors import StageOrderError
 from dem_cal.results import results_frame
-from dem_cal.store import Store
 from dem_cal.study import Study, is_screening
 from surrogates import PolynomialSurface, pure_error, sobol_indices, standard_terms
 
@@ -128,7 +127,7 @@ def screen(study: Study) -> dict:
     active_union |= set(added)
     out = {"plan": plan["name"], "factors": factors, "level": level, "responses": results,
            "active_union": [f.name for f in study.factors if f.name in active_union], "added_by_min_active": added}
-    with Store(study.study_dir / "store.sqlite") as store:
+    with study.store() as store:
         store.save_analysis("screen", out)
     return out
 
@@ -248,7 +247,7 @@ def _fit(study: Study) -> dict:
     frame = finished_runs(study)
     if frame.empty:
         raise StageOrderError(f"{study.path}: no finished run: `dem-cal run` first.")
-    with Store(study.study_dir / "store.sqlite") as store:
+    with study.store() as store:
         screen_result = store.analysis("screen")
     models, skipped = {}, []
     for response in list(study.responses) + [WALL_TIME]:
@@ -265,6 +264,6 @@ def _fit(study: Study) -> dict:
                                                  **quality(s, study.surrogate["folds"])}
     out = {"kind": study.surrogate["kind"], "models": models, "skipped": skipped,
            "q2_threshold": study.surrogate["q2_threshold"]}
-    with Store(study.study_dir / "store.sqlite") as store:
+    with study.store() as store:
         store.save_analysis("fit", out)
     return out

@@ -23,7 +23,6 @@ from dem_cal.errors import StudyBusy
 from dem_cal.executors import make_executor
 from dem_cal.planning import plan
 from dem_cal.runner import RETRYABLE, check_yade, execute_run, io_failure, kill_all, read_finished, write_params
-from dem_cal.store import Store
 from dem_cal.study import Study
 
 Event = Callable[[str, dict], None]
@@ -82,7 +81,7 @@ def run(study: Study, plans: Iterable[str] | None = None, retry_failed: bool = F
     t0 = time.perf_counter()
     plan(study)
     check_yade()
-    with StudyLock(study.study_dir, wait=wait), Store(study.study_dir / "store.sqlite") as store:
+    with StudyLock(study.study_dir, wait=wait), study.store() as store:
         store.reset_stale()
         wanted = store.runs_of(plans)
         todo, ingested, skipped = [], 0, 0

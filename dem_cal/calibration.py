@@ -22,7 +22,6 @@ from dem_cal import batch
 from dem_cal.analysis import VALIDATE_PLAN, WALL_TIME, build_surrogate, finished_runs, fit
 from dem_cal.errors import QualityGateError, StageOrderError
 from dem_cal.planning import design_seed, natural_values, run_spec
-from dem_cal.store import Store
 from dem_cal.study import Study
 from surrogates import PolynomialSurface
 from optim import congruent, l2_error, normalised_error, pareto_mask, tolerance
@@ -60,7 +59,7 @@ class Objectives:
     def __init__(self, study: Study):
         self.study = study
         frame = finished_runs(study)
-        with Store(study.study_dir / "store.sqlite") as store:
+        with study.store() as store:
             screen_result = store.analysis("screen")
             fitted = store.analysis("fit")
         if fitted is None:
@@ -205,7 +204,7 @@ def calibrate(study: Study) -> dict:
     out = {"factors": obj.factors, "labels": obj.labels, "fronts": fronts, "picks": picked,
            "targets": {f"{t.response}@{c}": float(np.mean(t.values_si)) for t, c in obj.pairs},
            "identifiability": ident, "map": congruence_map(study, obj, picks, ident)}
-    with Store(study.study_dir / "store.sqlite") as store:
+    with study.store() as store:
         store.save_analysis("calibrate", out)
     return out
 
@@ -357,7 +356,7 @@ def _stage_plan(study: Study, name: str, family: str, points: list[tuple[str, di
                 spec = run_spec(study, values, condition, seed, hashes)
                 jobs.append((p, condition.name, rep, spec["run_id"]))
                 runs[spec["run_id"]] = spec
-    with Store(study.study_dir / "store.sqlite") as store:
+    with study.store() as store:
         store.replace_plan(name, family, [f.name for f in study.factors], {"points": [r[0] for r in points]},
                            rows, jobs, list(runs.values()))
     return jobs
@@ -410,7 +409,7 @@ def sequential_validate(study: Study, budget: int, on_event=None) -> dict:
                        "probability": {k: cal["picks"][k]["probability"] for k in result["congruent"]},
                        "congruent": dict(result["congruent"])})
     result.update(rounds=rounds, round_runs=used)
-    with Store(study.study_dir / "store.sqlite") as store:
+    with study.store() as store:
         store.save_analysis("validate", result)
     return result
 
@@ -419,7 +418,7 @@ def validate(study: Study, on_event=None) -> dict:
     """Run YADE at the picked points with replicates; compare with surrogate and lab; stored as ``validate``.
 
     A study without factors verifies its material card: one point, the card's rock (pick ``material``)."""
-    with Store(study.study_dir / "store.sqlite") as store:
+    with study.store() as store:
         cal = store.analysis("calibrate")
     if not study.factors:
         cal = {"picks": {MATERIAL_PICK: {"coded": [], "natural": {}, "predicted": {}}}}
@@ -456,6 +455,6 @@ def validate(study: Study, on_event=None) -> dict:
                          "runs": rows.run_id.tolist(), "failed_runs": planned - len(rows)}
         results[name]["next_step"] = next_step(results[name])
     out = {"points": results, "congruent": {k: v["congruent"] for k, v in results.items()}}
-    with Store(study.study_dir / "store.sqlite") as store:
+    with study.store() as store:
         store.save_analysis("validate", out)
     return out

@@ -26,7 +26,6 @@ from pathlib import Path
 import yaml
 
 from dem_cal.errors import StageOrderError, StudyError
-from dem_cal.store import Store
 
 CARD_FORMAT = "dem-cal material card"
 CARD_VERSION = 2
@@ -45,7 +44,7 @@ class Card:
 
 def card_for(study, pick: str | None = None) -> dict:
     """The material card of a verified pick (default: the first the study verifies), as a mapping."""
-    with Store(study.study_dir / "store.sqlite") as store:
+    with study.store() as store:
         cal, val = store.analysis("calibrate"), store.analysis("validate")
     if val is None or (cal is None and study.factors):
         raise StageOrderError(f"{study.path}: a material card is written from a verified pick: "

@@ -17,7 +17,6 @@ import numpy as np
 import doe
 from dem_cal.errors import StudyError
 from dem_cal.scenes import SceneDeclaration
-from dem_cal.store import Store
 from dem_cal.study import Study
 
 
@@ -171,13 +170,12 @@ class PlanResult:
 
 def plan(study: Study) -> PlanResult:
     """Write every plan of the study to its store (idempotent); return sizes and design properties."""
-    store_path = study.study_dir / "store.sqlite"
     screen = None
-    if store_path.exists():
-        with Store(store_path) as store:
+    if (study.study_dir / "store.sqlite").exists():
+        with study.store() as store:
             screen = store.analysis("screen")
     planned = expand(study, active=screen["active_union"] if screen else None)  # validates before writing
-    with Store(store_path) as store:
+    with study.store() as store:
         store.drop_plans_except([pp.name for pp in planned])
         for pp in planned:
             store.replace_plan(pp.name, pp.design.family, pp.design.factors, pp.design.info, pp.points, pp.jobs,

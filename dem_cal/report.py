@@ -23,7 +23,6 @@ from dem_cal.analysis import VALIDATE_PLAN  # noqa: E402
 from dem_cal.batch import run_dir_of  # noqa: E402
 from dem_cal.calibration import MATERIAL_PICK  # noqa: E402
 from dem_cal.results import results_frame  # noqa: E402
-from dem_cal.store import Store  # noqa: E402
 from dem_cal.study import Study  # noqa: E402
 from dem_cal.units import engineering, scale_for  # noqa: E402
 
@@ -532,7 +531,7 @@ def report(study: Study) -> Path:
     """Write ``<study_dir>/report/report.html`` from what the store holds; stages not run are said so."""
     folder = study.study_dir / "report"
     figs = _Figures(folder)
-    with Store(study.study_dir / "store.sqlite") as store:
+    with study.store() as store:
         screen, fitted = store.analysis("screen"), store.analysis("fit")
         cal, val = store.analysis("calibrate"), store.analysis("validate")
         tables = store.analysis("tables") or {}

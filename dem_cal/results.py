@@ -5,7 +5,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from dem_cal.store import Store
 from dem_cal.study import Study
 
 if TYPE_CHECKING:
@@ -26,13 +25,9 @@ class Status:
         return pd.DataFrame.from_records(self.rows)
 
 
-def _store(study: Study) -> Store:
-    return Store(study.study_dir / "store.sqlite")
-
-
 def results_records(study: Study) -> list[dict]:
     """One record per job: plan, point, condition, replicate, run id, status, factors (coded and SI), responses."""
-    with _store(study) as store:
+    with study.store() as store:
         rows = store.jobs_table()
     factors = [f.name for f in study.factors]
     records = []
@@ -62,7 +57,7 @@ def results_frame(study: Study) -> pd.DataFrame:
 
 def status(study: Study) -> Status:
     """Counts of runs by state and the table of jobs."""
-    with _store(study) as store:
+    with study.store() as store:
         counts = store.counts()
     return Status(counts, results_records(study))
 

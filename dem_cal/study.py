@@ -17,7 +17,7 @@ import warnings
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import jsonschema
 import yaml
@@ -27,6 +27,9 @@ from dem_cal.errors import DeprecatedName, StudyError
 from dem_cal.executors import check_executor
 from dem_cal.scenes import Alias, SceneDeclaration, load_scene
 from dem_cal.targets import Target, load_targets
+
+if TYPE_CHECKING:
+    from dem_cal.store import Store
 
 DESIGN_OPTIONS: dict[str, set[str]] = {
     "plackett_burman": set(),
@@ -128,6 +131,12 @@ class Study:
 
     def plan(self, name: str) -> dict:
         return next(p for p in self.plans if p["name"] == name)
+
+    def store(self) -> "Store":
+        """The study's store (``study_dir/store.sqlite``): plans, runs and analyses."""
+        from dem_cal.store import Store
+
+        return Store(self.study_dir / "store.sqlite")
 
 
 def _path(parts) -> str:

@@ -14,7 +14,6 @@ from dem_cal.analysis import VALIDATE_PLAN
 from dem_cal.calibration import target_delta
 from dem_cal.correlations import beverloo_fit, point_load_strength
 from dem_cal.results import results_frame
-from dem_cal.store import Store
 from dem_cal.study import Study
 
 def tabulate(study: Study) -> dict[str, list[dict]]:
@@ -23,7 +22,7 @@ def tabulate(study: Study) -> dict[str, list[dict]]:
     wanted = study.raw.get("report") or {}
     builders = {"beverloo": beverloo_table, "size_effect": size_effect_table, "expectations": expectation_table}
     out = {key: build(study, frame).to_dict(orient="records") for key, build in builders.items() if wanted.get(key)}
-    with Store(study.study_dir / "store.sqlite") as store:
+    with study.store() as store:
         store.save_analysis("tables", out)
     return out
 
