@@ -57,6 +57,26 @@ def simplex_weights(m: int, n: int, seed: int = 0) -> np.ndarray:
     return e / e.sum(axis=1, keepdims=True)
 
 
+def _weighted_with_gradient(F: Objectives, w: np.ndarray, lower: np.ndarray, upper: np.ndarray):
+    """x -> (w.F(x), its forward-difference gradient) from one call of F on x and its k steps.
+
+    The steps are scipy's own for L-BFGS-B (sqrt(eps) max(1, |x|), turned back inside the bounds), so the
+    search is the one scipy would make; F sees one batch of k + 1 points instead of k + 1 calls of one
+    point each, which is where a surrogate's prediction spends its time.
+    """
+    def value_and_gradient(x: np.ndarray) -> tuple[float, np.ndarray]:
+        h = _STEP * np.where(x >= 0, 1.0, -1.0) * np.maximum(1.0, np.abs(x))
+        h = np.where((x + h > upper) | (x + h < lower), -h, h)
+        X = np.vstack([x, x + np.diag(h)])
+        values = F(X) @ w
+        return float(values[0]), (values[1:] - values[0]) / (X[1:].diagonal() - x)
+
+    return value_and_gradient
+
+
+_STEP = math.sqrt(np.finfo(float).eps)
+
+
 def weighted_sweep(F: Objectives, lower: np.ndarray, upper: np.ndarray, n_weights: int = 21,
                    starts: int = 4, seed: int = 0) -> Front:
     """Minimise w.F(x) for each weight vector; the optima form the attainable set."""
@@ -68,7 +88,8 @@ def weighted_sweep(F: Objectives, lower: np.ndarray, upper: np.ndarray, n_weight
     for w in simplex_weights(m, n_weights, seed):
         best = None
         for x0 in x0s:
-            res = minimize(lambda x: float(F(x[None, :])[0] @ w), x0, method="L-BFGS-B", bounds=list(zip(lower, upper)))
+            res = minimize(_weighted_with_gradient(F, w, lower, upper), x0, jac=True, method="L-BFGS-B",
+                           bounds=list(zip(lower, upper)))
             if best is None or res.fun < best.fun:
                 best = res
         xs.append(best.x)

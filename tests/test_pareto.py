@@ -1,5 +1,6 @@
 """Weighted sweeps reach the convex part of a known front; NSGA-II also its non-convex part."""
 import numpy as np
+import pytest
 
 from optim.pareto import knee_index, nsga2, utopia_index, weighted_sweep
 
@@ -41,3 +42,32 @@ def test_knee_and_utopia_on_a_known_front():
     f = np.array([[0.0, 1.0], [0.1, 0.4], [0.3, 0.25], [1.0, 0.0]])
     assert knee_index(f) == 1
     assert utopia_index(f) == 2
+
+
+def test_the_sweep_gradient_is_scipys_forward_difference_from_one_batch():
+    """Each L-BFGS-B step asks the objectives once for k + 1 points, not k + 1 times for one: the same
+    gradient scipy's finite differences give (steps turned back inside the bounds), the same optimum."""
+    from scipy.optimize import minimize
+    from scipy.optimize._numdiff import approx_derivative  # what L-BFGS-B uses without a jac
+
+    from optim.pareto import _weighted_with_gradient
+
+    calls = []
+
+    def F(X):
+        calls.append(len(X))
+        return np.column_stack([(X[:, 0] - 0.3) ** 2 + np.sin(3 * X[:, 1]), (X[:, 1] + 0.2) ** 2 + X[:, 0] * X[:, 1]])
+
+    lower, upper, w = np.array([-1.0, -1.0]), np.array([1.0, 1.0]), np.array([0.4, 0.6])
+    f = _weighted_with_gradient(F, w, lower, upper)
+    for x in (np.array([0.2, -0.7]), np.array([1.0, 1.0]), np.array([-1.0, 0.0])):  # inside, at the bounds
+        value, gradient = f(x)
+        one = lambda z: float(F(z[None, :])[0] @ w)  # noqa: E731
+        assert value == pytest.approx(one(x), rel=1e-12)
+        assert gradient == pytest.approx(approx_derivative(one, x, method="2-point", bounds=(lower, upper)), rel=1e-6)
+    calls.clear()
+    batched = minimize(f, np.array([0.9, -0.9]), jac=True, method="L-BFGS-B", bounds=list(zip(lower, upper)))
+    assert set(calls) == {3} and len(calls) == batched.nfev
+    plain = minimize(lambda z: float(F(z[None, :])[0] @ w), np.array([0.9, -0.9]), method="L-BFGS-B",
+                     bounds=list(zip(lower, upper)))
+    assert batched.x == pytest.approx(plain.x, abs=1e-6)
