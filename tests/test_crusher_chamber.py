@@ -130,3 +130,19 @@ def test_the_product_size_a_mass_fraction_passes_weighs_pieces_by_mass():
     assert cc.mass_percentile(sizes, masses, 0.5) == pytest.approx(0.002)
     assert cc.mass_percentile(sizes, masses, 0.8) == pytest.approx(0.0026)
     assert math.isnan(cc.mass_percentile([], [], 0.5))
+
+
+def test_the_scenes_kinematics_set_the_css_and_the_throw_and_refuse_an_impossible_chamber():
+    """`Kinematics` turns the crusher's parameters into the mantle's tilt and lift: the close side setting
+    and the throw it was asked for, on the shipped chamber; a throw the liners cannot give is a ChamberError."""
+    import json
+
+    p = {n: s["default"] for n, s in json.loads((SCENES / "cone_crusher.json").read_text())["parameters"].items()}
+    k = cc.Kinematics(p, str(CHAMBERS))
+    close, open_ = k.gaps(0.0)
+    assert close == pytest.approx(p["css_m"], rel=1e-3) and open_ - close == pytest.approx(p["throw_m"], rel=0.05)
+    assert np.linalg.norm(k.axis(1.0)) == pytest.approx(1.0) and k.close_azimuth(k.start) == 0.0
+    with pytest.raises(cc.ChamberError, match="chamber"):
+        cc.Kinematics({**p, "throw_m": 10.0}, str(CHAMBERS))
+    with pytest.raises(cc.ChamberError):
+        cc.Kinematics({**p, "concave_profile": "no_such_liner.csv"}, str(CHAMBERS))

@@ -216,3 +216,17 @@ def test_a_short_run_with_conical_damage_contacts_passes_material(tmp_path):
     assert r["mass_flow_kg_s"] > 0 and r["working_gap_m"] > 0.009
     assert math.isfinite(r["power_W"]) and r["power_W"] > 0 and r["pressing_force_N"] > 0
     assert r["ejected_mass_fraction"] < 0.05
+
+
+def test_the_machine_scales_the_floating_roll_to_the_slice_and_refuses_a_slice_wider_than_the_roll():
+    import json
+
+    p = {n: s["default"] for n, s in json.loads((SCENES / "hpgr.json").read_text())["parameters"].items()}
+    p = {**p, "edges": "slice"}
+    m = hm.Machine(p)
+    assert m.scale == pytest.approx(p["slice_width_m"] / p["roll_width_m"])
+    full = hm.Machine({**p, "edges": "open"})  # the whole width: the same machine, unscaled
+    assert full.scale == 1.0 and m.law.natural_frequency_hz == pytest.approx(full.law.natural_frequency_hz)
+    assert m.x_float0 - m.x_fixed == pytest.approx(2 * m.R + p["start_gap_m"])
+    with pytest.raises(ValueError, match="wider than the roll"):
+        hm.Machine({**p, "slice_width_m": 2 * p["roll_width_m"]})

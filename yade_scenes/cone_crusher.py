@@ -63,51 +63,6 @@ EVERY = 10  # steps between the mantle control's calls
 LINER_MASK, LINERS_APART = 0b11, 0b10
 
 
-def profile(value):
-    """A shipped chamber profile's name or a path (CSV, or STL in m); unreadable or malformed is bad_params."""
-    path = value if os.path.isabs(value) else os.path.join(CHAMBERS_DIR, value)
-    try:
-        return cc.profile_from_stl(path) if path.lower().endswith(".stl") else cc.read_profile(path)
-    except cc.ProfileError as exc:
-        raise SceneFailure("bad_params", str(exc))
-
-
-class Kinematics:
-    """The chamber's geometry and the mantle's motion (numpy; no YADE)."""
-
-    def __init__(self, p):
-        self.mantle0, self.concave = profile(p["mantle_profile"]), profile(p["concave_profile"])
-        self.pivot = np.array([0.0, 0.0, p["pivot_height_m"]])
-        self.omega = 2 * math.pi * p["eccentric_frequency_Hz"]
-        try:
-            self.gamma = cc.nutation_for_throw(self.mantle0, self.concave, p["pivot_height_m"], p["throw_m"])
-            self.lift = cc.mantle_lift_for_css(self.mantle0, self.concave, p["pivot_height_m"], self.gamma, p["css_m"])
-        except ValueError as exc:
-            raise SceneFailure("bad_params", "chamber: %s" % exc)
-        self.mantle = self.mantle0 + (0.0, self.lift)
-        top = self.mantle[-1]
-        self.mantle_capped = np.vstack([self.mantle, (0.002, top[1] + 0.6 * top[0])])  # a ~30 degree cone cap
-        self.phi = p["sector_angle_rad"]
-        self.share = self.phi / (2 * math.pi)  # the sector's share of the machine
-        self.start = p["mantle_start_s"]
-        tip = cc.tilt(np.array([self.pivot + (0.0, 0.0, 1.0)]), self.pivot[2], self.gamma, 0.0)[0] - self.pivot
-        self.a0 = (float(tip[0]), float(tip[2]))  # the axis leaning away from a close side at azimuth 0
-
-    def close_azimuth(self, t):
-        return self.omega * max(0.0, t - self.start)
-
-    def axis(self, psi):
-        """The mantle's axis (unit, upwards) when its close side is at azimuth ``psi`` (the lean at 0, turned)."""
-        return np.array([self.a0[0] * math.cos(psi), self.a0[0] * math.sin(psi), self.a0[1]])
-
-    def gaps(self, psi, gamma=None):
-        """(close side, open side) settings (m) of the mantle tilted towards ``psi`` (by ``gamma``, or as set)."""
-        gamma = self.gamma if gamma is None else gamma
-        z_range = (self.concave[0, 1], self.mantle[0, 1] + 0.002)
-        return (cc.gap_at(self.mantle, self.concave, self.pivot[2], gamma, psi, psi, z_range=z_range),
-                cc.gap_at(self.mantle, self.concave, self.pivot[2], gamma, psi, psi + math.pi, z_range=z_range))
-
-
 def revolution_facets(points_rz, theta, material, tilt_to=None, k=None, fixed=True):
     """Facets of the surface of revolution of a profile over the azimuths ``theta`` (optionally tilted)."""
     from yade import utils
@@ -309,40 +264,93 @@ def sphere_state(ids):
     return c, r, m
 
 
-def simulate(ctx):
-    import __main__
-    from yade.wrapper import (Bo1_Facet_Aabb, ForceResetter, FrictMat, Ig2_Facet_Sphere_ScGeom,
-                              InsertionSortCollider, InteractionLoop, Ip2_FrictMat_FrictMat_MindlinPhys,
-                              Law2_ScGeom_MindlinPhys_Mindlin,
-                              MatchMaker, NewtonIntegrator, PyRunner)
+# the machine series, one row per sample: whole-machine values (the sector's times 2 pi / sector angle)
+MACHINE_COLUMNS = ("time_s", "discharged_mass_kg", "fed_mass_kg", "chamber_mass_kg", "intact_bonds", "broken_bonds",
+                   "power_W", "force_x_N", "force_y_N", "hydroset_force_N", "spin_rad_s", "close_azimuth_rad",
+                   "spheres", "hopper_full", "spin_torque_Nm")
+# the mantle's motion as YADE integrated it, against the set kinematics
+KINEMATICS_COLUMNS = ("time_s", "axis_error_rad", "tilt_rad", "lean_azimuth_rad", "spin_angle_rad",
+                      "facet_drift_rad", "facet_spin_rad_s")
 
-    p = ctx.params
-    for name, allowed in (("replacement", REPLACEMENT), ("mantle_spin", SPIN)):
-        if p[name] not in allowed:
-            raise SceneFailure("bad_params", "%s must be one of %s" % (name, allowed))
-    k = Kinematics(p)
-    rng = np.random.default_rng(ctx.seed)
-    with ctx.timer("templates_s"):
-        template = clump_templates.scene_template(p["shape_stl"], p["clump_spheres"], SHAPES_DIR)
-    with ctx.timer("packing_cell_s"):  # before anything else: the packing cell is built in a reset scene
-        cell = meta_particles.periodic_cell(p["sphere_radius_m"], 1.0, 0.0, 0.2, int(p["cell_spheres"]), ctx.seed)
+
+class Regions:
+    """Where rocks are placed (the chamber and hopper at the first fill, the hopper's top layer after it) and
+    where a sphere has got out (inside the mantle, beyond the concave, past a side wall, above the hopper)."""
+
+    def __init__(self, k, p, spacing):
+        self.k = k
+        self.z_top = float(k.concave[-1, 1])
+        self.z_hop = self.z_top + p["hopper_height_m"]
+        self.inner = cc.refine(k.mantle_capped, 40)
+        # the concave, then the hopper wall
+        self.outer = np.vstack([cc.refine(k.concave, 40), (k.concave[-1, 0], self.z_hop + 1.0)])
+        self.tilt_margin = k.gamma * k.pivot[2]  # how far the leaning mantle reaches beyond its profile
+        r_out = float(np.max(k.concave[:, 0]))
+        half = r_out * math.sin(k.phi / 2)
+        self.box = ((0.0, -half, float(k.mantle[0, 1])), (r_out, half, self.z_hop))
+        # a fragment squeezed out under the concave's bottom edge flies outwards until it falls below the
+        # discharge level: half a metre of room round the chamber (5 cm aborted two of fifteen runs)
+        self.health_box = ((-r_out - 0.5, -r_out - 0.5, k.concave[0, 1] - 0.5),
+                           (r_out + 0.5, r_out + 0.5, self.z_hop + 0.5))
+        # the feed layer: the hopper's top FEED_LAYER rock spacings; the bed below it is the choke-fed store
+        self.z_feed = self.z_hop - FEED_LAYER * spacing
+        if self.z_feed <= self.z_top:
+            raise SceneFailure("bad_params", "hopper_height_m %.3g is less than the feed layer: it must exceed %.3g m"
+                               % (p["hopper_height_m"], FEED_LAYER * spacing))
+        self.leaks = {"inside_mantle": 0, "beyond_concave": 0, "past_side_wall": 0, "above_hopper": 0}
+        self.leak_log = []  # the first leaks: where, when, centre
+
+    def chamber(self, c, r):
+        return in_sector(c, r, self.k, self.k.mantle[0, 1], self.z_hop, self.inner, self.outer, self.tilt_margin)
+
+    def hopper(self, c, r):
+        return in_sector(c, r, self.k, self.z_feed, self.z_hop, self.inner, self.outer, self.tilt_margin)
+
+    def leaked(self, c, r):
+        """Through a liner or a wall: surely inside the mantle, beyond the concave or hopper, a side wall or the top."""
+        k = self.k
+        rad, az = math.hypot(c[0], c[1]), abs(math.atan2(c[1], c[0]))
+        r_conc = float(np.interp(min(max(c[2], k.concave[0, 1]), self.z_top), k.concave[:, 1], k.concave[:, 0]))
+        r_foot = float(np.interp(c[2], k.mantle_capped[:, 1], k.mantle_capped[:, 0], left=np.nan, right=0.0)) \
+            - k.gamma * (k.pivot[2] - c[2])
+        where = [k.mantle[0, 1] < c[2] and rad < r_foot - r,
+                 rad > r_conc + r and c[2] > k.concave[0, 1],
+                 az > k.phi / 2 and rad * math.sin(az - k.phi / 2) > r, c[2] > self.z_hop + 0.02]
+        for name, hit in zip(self.leaks, where):
+            if hit:
+                self.leaks[name] += 1
+                if len(self.leak_log) < 30:
+                    self.leak_log.append((name, round(O.time, 4), [round(float(v), 4) for v in c]))
+                return True
+        return False
+
+
+def materials(p):
+    """The rock, liner and side-wall materials (the modulus and bond strengths divided by
+    ``modulus_reduction``: the same strain to break), the unbonded contact law and the bond model."""
+    from yade.wrapper import FrictMat, Ip2_FrictMat_FrictMat_MindlinPhys, MatchMaker
+
     mu = math.atan
-    soft = p["modulus_reduction"]  # the modulus and the bond strengths together: the same strain to break
+    soft = p["modulus_reduction"]
     E, nu, strength = p["young_modulus_Pa"] / soft, p["poisson_ratio"], p["bond_tensile_strength_Pa"] / soft
-    rock = O.materials.append(FrictMat(young=E, poisson=nu, density=p["density_kg_m3"], frictionAngle=mu(p["friction_coefficient"])))
-    liner = O.materials.append(FrictMat(young=E, poisson=nu, density=7800.0, frictionAngle=mu(p["wall_friction_coefficient"])))
-    side = O.materials.append(FrictMat(young=E, poisson=nu, density=7800.0, frictionAngle=mu(p["side_wall_friction_coefficient"])))
+    rock = O.materials.append(FrictMat(young=E, poisson=nu, density=p["density_kg_m3"],
+                                       frictionAngle=mu(p["friction_coefficient"])))
+    liner = O.materials.append(scene_kit.machine_material(E, nu, p["wall_friction_coefficient"]))
+    side = O.materials.append(scene_kit.machine_material(E, nu, p["side_wall_friction_coefficient"]))
     e = p["restitution"]
     mindlin = Ip2_FrictMat_FrictMat_MindlinPhys(en=MatchMaker(algo="val", val=e), es=MatchMaker(algo="val", val=e))
-    bonder = bonds.Bonder(p["bond_model"], rock, E, p["stiffness_ratio"], mu(p["friction_coefficient"]), p["density_kg_m3"],
-                          strength, p["bond_shear_ratio"] * strength, p["interaction_range"], p["bond_radius_ratio"])
-    feed = rock_feed.Feed(p, template, O.materials[rock], rng, (cell, bonder), one_by_one=True)
-    with ctx.timer("build_s"):
-        mantle_id, members = build_chamber(k, p, O.materials[liner], O.materials[side])
-    control = MantleControl(k, p, mantle_id, members)
-    __main__.cone_mantle_control = control
-    r_min = min(float(np.min(cell[1])), float(np.min(template["radii"])) * p["size_m"] * (1 - p["size_spread"]))
-    O.engines = [
+    bonder = bonds.Bonder(p["bond_model"], rock, E, p["stiffness_ratio"], mu(p["friction_coefficient"]),
+                          p["density_kg_m3"], strength, p["bond_shear_ratio"] * strength, p["interaction_range"],
+                          p["bond_radius_ratio"])
+    return rock, liner, side, mindlin, bonder
+
+
+def engines(bonder, mindlin, r_min):
+    """Collider, contacts (bonds, then Hertz-Mindlin), the mantle's control before the integrator, no damping."""
+    from yade.wrapper import (Bo1_Facet_Aabb, ForceResetter, Ig2_Facet_Sphere_ScGeom, InsertionSortCollider,
+                              InteractionLoop, Law2_ScGeom_MindlinPhys_Mindlin, NewtonIntegrator, PyRunner)
+
+    return [
         ForceResetter(),
         InsertionSortCollider([bonder.aabb, Bo1_Facet_Aabb()], verletDist=0.2 * r_min,
                               avoidSelfInteractionMask=LINERS_APART),
@@ -352,197 +360,226 @@ def simulate(ctx):
         bonder.engine(),
         NewtonIntegrator(damping=0.0, gravity=(0, 0, -9.81)),
     ]
-    O.dt = p["timestep_safety"] * r_min * math.sqrt(p["density_kg_m3"] / E)
 
-    z_top = float(k.concave[-1, 1])
-    z_hop = z_top + p["hopper_height_m"]
-    r_conc = lambda z: float(np.interp(z, k.concave[:, 1], k.concave[:, 0]))  # noqa: E731
-    inner = cc.refine(k.mantle_capped, 40)
-    outer = np.vstack([cc.refine(k.concave, 40), (k.concave[-1, 0], z_hop + 1.0)])  # the concave, then the hopper wall
-    tilt_margin = k.gamma * k.pivot[2]  # how far the leaning mantle reaches beyond its profile
-    r_out = float(np.max(k.concave[:, 0]))
-    half = r_out * math.sin(k.phi / 2)
-    box = ((0.0, -half, float(k.mantle[0, 1])), (r_out, half, z_hop))
-    # a fragment squeezed out under the concave's bottom edge flies outwards until it falls below the
-    # discharge level: half a metre of room round the chamber (5 cm aborted two of fifteen runs)
-    health_box = ((-r_out - 0.5, -r_out - 0.5, k.concave[0, 1] - 0.5), (r_out + 0.5, r_out + 0.5, z_hop + 0.5))
-    chamber = lambda c, r: in_sector(c, r, k, k.mantle[0, 1], z_hop, inner, outer, tilt_margin)  # noqa: E731
-    # the feed layer: the hopper's top FEED_LAYER rock spacings; the bed below it is the choke-fed store
-    z_feed = z_hop - FEED_LAYER * feed.spacing
-    if z_feed <= z_top:
-        raise SceneFailure("bad_params", "hopper_height_m %.3g is less than the feed layer: it must exceed %.3g m"
-                           % (p["hopper_height_m"], FEED_LAYER * feed.spacing))
-    hopper = lambda c, r: in_sector(c, r, k, z_feed, z_hop, inner, outer, tilt_margin)  # noqa: E731
-    r_foot = lambda z: float(np.interp(z, k.mantle_capped[:, 1], k.mantle_capped[:, 0], left=np.nan, right=0.0)) - k.gamma * (k.pivot[2] - z)  # noqa: E731
 
-    leaks = {"inside_mantle": 0, "beyond_concave": 0, "past_side_wall": 0, "above_hopper": 0}
-    leak_log = []  # the first leaks: where, when, centre
+class CrusherRun:
+    """The crusher running: rocks made breakable, pieces discharged, the hopper kept fed, the machine sampled."""
 
-    def leaked(c, r):
-        """Through a liner or a wall: surely inside the mantle, beyond the concave or hopper, a side wall or the top."""
-        rad, az = math.hypot(c[0], c[1]), abs(math.atan2(c[1], c[0]))
-        where = [k.mantle[0, 1] < c[2] and rad < r_foot(c[2]) - r,
-                 rad > r_conc(min(max(c[2], k.concave[0, 1]), z_top)) + r and c[2] > k.concave[0, 1],
-                 az > k.phi / 2 and rad * math.sin(az - k.phi / 2) > r, c[2] > z_hop + 0.02]
-        for name, hit in zip(leaks, where):
-            if hit:
-                leaks[name] += 1
-                if len(leak_log) < 30:
-                    leak_log.append((name, round(O.time, 4), [round(float(v), 4) for v in c]))
-                return True
-        return False
-    replaced_all = p["replacement"] == "at_time" and p["replace_time_s"] <= 0  # then the first fill is breakable
-    with ctx.timer("build_s"):
-        feed.fill(chamber, box[0], box[1], (0, 0, -p["fill_speed_m_s"]), float(replaced_all), tries=400)
+    def __init__(self, p, k, feed, bonder, control, regions):
+        self.p, self.k, self.feed, self.bonder, self.control, self.regions = p, k, feed, bonder, control, regions
+        self.entered, self.replaced_at, self.residence = {}, set(), []
+        self.discharged_mass, self.product = 0.0, []  # product: (time, mass, size, bonded) per discharged piece
+        self.bonds_made, self.owed, self.lost_mass, self.max_spheres = 0, 0.0, 0.0, 0
+        self.machine, self.kinematics = [], []  # rows of MACHINE_COLUMNS, KINEMATICS_COLUMNS
+        # then the first fill is breakable
+        self.replaced_all = p["replacement"] == "at_time" and p["replace_time_s"] <= 0
+        self.rock_mass = p["density_kg_m3"] * math.pi / 6 * p["size_m"] ** 3  # size_m: equivalent-volume diameter
 
-    sample_steps = max(1, int(round(p["sample_interval_s"] / O.dt)))
-    z_out = p["discharge_level_m"]
-    entered, replaced_at, residence = {}, set(), []
-    discharged_mass, product = 0.0, []
-    bonds_made = 0
-    rows, kin_rows = [], []
-    owed = 0.0
-    lost_mass = 0.0
-    rock_mass = p["density_kg_m3"] * math.pi / 6 * p["size_m"] ** 3  # size_m is the equivalent-volume diameter
-    max_spheres = 0
-    moving_since = None  # wall clock when the mantle started: the two replacement modes differ most after it
-    with ctx.timer("stepping_s"):
-        while O.time < p["max_time_s"]:
-            if moving_since is None and O.time >= k.start:
+    def first_fill(self):
+        r = self.regions
+        self.feed.fill(r.chamber, r.box[0], r.box[1], (0, 0, -self.p["fill_speed_m_s"]), float(self.replaced_all),
+                       tries=400)
+
+    def run(self, sample_steps):
+        """Step to ``max_time_s``; the wall-clock seconds after the mantle started (the replacement modes
+        differ most there)."""
+        moving_since = None
+        while O.time < self.p["max_time_s"]:
+            if moving_since is None and O.time >= self.k.start:
                 moving_since = time.perf_counter()
             scene_kit.advance(sample_steps)
-            lost_mass += remove_leaks(feed, leaked)
-            keys, pos, speed = feed.positions()
+            self.lost_mass += remove_leaks(self.feed, self.regions.leaked)
+            keys, pos, speed = self.feed.positions()
             if len(pos) and not (np.all(np.isfinite(pos)) and np.all(np.isfinite(speed))):
                 raise SceneFailure("exploded", "a rock has a non-finite position or velocity at step %d" % O.iter)
-            # replacement: all at one time, or each rock as it enters the damage domain
-            if p["replacement"] == "at_time":
-                due = keys if (not replaced_all and O.time >= p["replace_time_s"]) else []
-                replaced_all = replaced_all or bool(due)
-            else:
-                due = [key for key, c in zip(keys, pos) if c[2] < p["damage_level_m"] and key not in feed.meta_bonds]
-            if due:
-                renamed = feed.make_breakable(due)
-                for old, new in renamed.items():
-                    if old in entered:
-                        entered[new] = entered.pop(old)
-                    replaced_at.add(new)
-                bonds_made += sum(feed.meta_bonds[n][1] for n in renamed.values())
-                keys, pos, speed = feed.positions()
-            # entry into the chamber and discharge of pieces
-            for key, c in zip(keys, pos):
-                if c[2] < z_top and key not in entered:
-                    entered[key] = O.time
-            intact = None  # the intact bonds, read once a piece may be discharged
-            for key, c in zip(keys, pos):
-                _, ms = feed.rocks[key]
-                lowest = min(O.bodies[j].state.pos[2] for j in ms) if key in feed.meta_bonds else c[2]
-                if lowest >= z_out:
-                    continue
-                left = []
-                intact = bonder.intact() if intact is None else intact
-                for piece in pieces_of(feed, key, intact):
-                    centres, radii, masses = sphere_state(piece)
-                    if centres[:, 2].mean() >= z_out and key in feed.meta_bonds:
-                        left += piece
-                        continue
-                    size = meta_particles.sieve_size(meta_particles.principal_dimensions(centres, radii))
-                    mass = float(masses.sum()) if key in feed.meta_bonds else feed.rocks[key][0]
-                    product.append((O.time, mass, size, key in feed.meta_bonds))
-                    discharged_mass += mass
-                    if key in entered:
-                        residence.append(O.time - entered[key])
-                    if key in feed.meta_bonds:
-                        for j in piece:
-                            O.bodies.erase(j)
-                if key not in feed.meta_bonds:
-                    feed.erase(key)
-                elif left:
-                    mass_left = sum(O.bodies[j].state.mass for j in left)
-                    feed.rocks[key] = (mass_left, left)
-                else:
-                    feed.rocks.pop(key)
-            # the first fill: while the mantle stands still, the chamber and hopper get a rock wherever the
-            # settling bed leaves room (a dense start, as if choke fed before the crusher started); then the
-            # feed comes at the set rate into the hopper's top layer where there is room: when the room, not
-            # the rate, limits it, the hopper keeps a standing bed (choke feed)
-            owed = min(owed + p["feed_rate_kg_s"] * k.share * sample_steps * O.dt, OWED_ROCKS * rock_mass)
-            full = O.time < k.start
-            if full:
-                feed.fill(chamber, box[0], box[1], (0, 0, -p["fill_speed_m_s"]), float(replaced_all), tries=40,
-                          clear_of_rocks=True)
-                owed = 0.0
-            elif owed > rock_mass:
-                before = feed.fed_mass
-                feed.fill(hopper, (box[0][0], box[0][1], z_feed), box[1], (0, 0, -0.5), float(replaced_all),
-                          owed, tries=30, clear_of_rocks=True)
-                owed -= feed.fed_mass - before
-                full = owed > rock_mass
-            keys, pos, _ = feed.positions()
-            means = control.means()
-            in_chamber = sum(feed.rocks[key][0] for key, c in zip(keys, pos) if k.mantle[0, 1] <= c[2] < z_top)
-            spheres = sum(len(v[1]) for v in feed.rocks.values())
-            max_spheres = max(max_spheres, spheres)
-            psi = k.close_azimuth(O.time)
-            rows.append((O.time, discharged_mass / k.share, feed.fed_mass / k.share, in_chamber / k.share, len(bonder.bonds),
-                         len(bonder.events), means[0] / k.share, means[1] / k.share, means[2] / k.share, -means[3] / k.share,
-                         control.spin, math.remainder(psi, 2 * math.pi), spheres, float(full), means[4] / k.share))
-            a_now, a_want = control.axis_now(), k.axis(psi)
-            kin_rows.append((O.time, float(np.arccos(np.clip(a_now @ a_want, -1, 1))), float(np.arccos(np.clip(a_now[2], -1, 1))),
-                             math.atan2(-a_now[1], -a_now[0]), control.turned, control.drift(psi), control.facet_spin()))
+            keys, pos = self.make_breakable(keys, pos)
+            self.discharge(keys, pos)
+            full = self.keep_fed(sample_steps)
+            self.sample(full)
             if O.iter % 500 < sample_steps:
-                scene_kit.check_health(health_box[0], health_box[1], p["max_speed_m_s"])
-    moving_s = time.perf_counter() - moving_since if moving_since else 0.0
+                scene_kit.check_health(self.regions.health_box[0], self.regions.health_box[1], self.p["max_speed_m_s"])
+        return time.perf_counter() - moving_since if moving_since else 0.0
+
+    def make_breakable(self, keys, pos):
+        """Replacement: every rock at one time, or each rock as it enters the damage domain."""
+        p, feed = self.p, self.feed
+        if p["replacement"] == "at_time":
+            due = keys if (not self.replaced_all and O.time >= p["replace_time_s"]) else []
+            self.replaced_all = self.replaced_all or bool(due)
+        else:
+            due = [key for key, c in zip(keys, pos) if c[2] < p["damage_level_m"] and key not in feed.meta_bonds]
+        if not due:
+            return keys, pos
+        renamed = feed.make_breakable(due)
+        for old, new in renamed.items():
+            if old in self.entered:
+                self.entered[new] = self.entered.pop(old)
+            self.replaced_at.add(new)
+        self.bonds_made += sum(feed.meta_bonds[n][1] for n in renamed.values())
+        keys, pos, _ = feed.positions()
+        return keys, pos
+
+    def discharge(self, keys, pos):
+        """Entry into the chamber; the pieces below the discharge level weighed, sized and removed."""
+        feed, z_out = self.feed, self.p["discharge_level_m"]
+        for key, c in zip(keys, pos):
+            if c[2] < self.regions.z_top and key not in self.entered:
+                self.entered[key] = O.time
+        intact = None  # the intact bonds, read once a piece may be discharged
+        for key, c in zip(keys, pos):
+            _, ms = feed.rocks[key]
+            bonded = key in feed.meta_bonds
+            lowest = min(O.bodies[j].state.pos[2] for j in ms) if bonded else c[2]
+            if lowest >= z_out:
+                continue
+            left = []
+            intact = self.bonder.intact() if intact is None else intact
+            for piece in pieces_of(feed, key, intact):
+                centres, radii, masses = sphere_state(piece)
+                if centres[:, 2].mean() >= z_out and bonded:
+                    left += piece
+                    continue
+                size = meta_particles.sieve_size(meta_particles.principal_dimensions(centres, radii))
+                mass = float(masses.sum()) if bonded else feed.rocks[key][0]
+                self.product.append((O.time, mass, size, bonded))
+                self.discharged_mass += mass
+                if key in self.entered:
+                    self.residence.append(O.time - self.entered[key])
+                if bonded:
+                    for j in piece:
+                        O.bodies.erase(j)
+            if not bonded:
+                feed.erase(key)
+            elif left:
+                feed.rocks[key] = (sum(O.bodies[j].state.mass for j in left), left)
+            else:
+                feed.rocks.pop(key)
+
+    def keep_fed(self, sample_steps):
+        """The first fill: while the mantle stands still, the chamber and hopper get a rock wherever the settling
+        bed leaves room (a dense start, as if choke fed before the crusher started); then the feed comes at the
+        set rate into the hopper's top layer where there is room: when the room, not the rate, limits it, the
+        hopper keeps a standing bed (choke feed).  Whether the hopper is full."""
+        p, k, r, feed = self.p, self.k, self.regions, self.feed
+        self.owed = min(self.owed + p["feed_rate_kg_s"] * k.share * sample_steps * O.dt, OWED_ROCKS * self.rock_mass)
+        full = O.time < k.start
+        if full:
+            feed.fill(r.chamber, r.box[0], r.box[1], (0, 0, -p["fill_speed_m_s"]), float(self.replaced_all), tries=40,
+                      clear_of_rocks=True)
+            self.owed = 0.0
+        elif self.owed > self.rock_mass:
+            before = feed.fed_mass
+            feed.fill(r.hopper, (r.box[0][0], r.box[0][1], r.z_feed), r.box[1], (0, 0, -0.5), float(self.replaced_all),
+                      self.owed, tries=30, clear_of_rocks=True)
+            self.owed -= feed.fed_mass - before
+            full = self.owed > self.rock_mass
+        return full
+
+    def sample(self, full):
+        """One row of the machine and kinematics series."""
+        k, feed, control = self.k, self.feed, self.control
+        keys, pos, _ = feed.positions()
+        means = control.means()
+        in_chamber = sum(feed.rocks[key][0] for key, c in zip(keys, pos) if k.mantle[0, 1] <= c[2] < self.regions.z_top)
+        spheres = sum(len(v[1]) for v in feed.rocks.values())
+        self.max_spheres = max(self.max_spheres, spheres)
+        psi = k.close_azimuth(O.time)
+        s = k.share
+        self.machine.append((O.time, self.discharged_mass / s, feed.fed_mass / s, in_chamber / s, len(self.bonder.bonds),
+                             len(self.bonder.events), means[0] / s, means[1] / s, means[2] / s, -means[3] / s,
+                             control.spin, math.remainder(psi, 2 * math.pi), spheres, float(full), means[4] / s))
+        a_now, a_want = control.axis_now(), k.axis(psi)
+        self.kinematics.append((O.time, float(np.arccos(np.clip(a_now @ a_want, -1, 1))),
+                                float(np.arccos(np.clip(a_now[2], -1, 1))), math.atan2(-a_now[1], -a_now[0]),
+                                control.turned, control.drift(psi), control.facet_spin()))
+
+
+def simulate(ctx):
+    import __main__
+
+    p = ctx.params
+    for name, allowed in (("replacement", REPLACEMENT), ("mantle_spin", SPIN)):
+        if p[name] not in allowed:
+            raise SceneFailure("bad_params", "%s must be one of %s" % (name, allowed))
+    try:
+        k = cc.Kinematics(p, CHAMBERS_DIR)
+    except cc.ChamberError as exc:
+        raise SceneFailure("bad_params", str(exc))
+    rng = np.random.default_rng(ctx.seed)
+    with ctx.timer("templates_s"):
+        template = clump_templates.scene_template(p["shape_stl"], p["clump_spheres"], SHAPES_DIR)
+    with ctx.timer("packing_cell_s"):  # before anything else: the packing cell is built in a reset scene
+        cell = meta_particles.periodic_cell(p["sphere_radius_m"], 1.0, 0.0, 0.2, int(p["cell_spheres"]), ctx.seed)
+    rock, liner, side, mindlin, bonder = materials(p)
+    feed = rock_feed.Feed(p, template, O.materials[rock], rng, (cell, bonder), one_by_one=True)
+    with ctx.timer("build_s"):
+        mantle_id, members = build_chamber(k, p, O.materials[liner], O.materials[side])
+    control = __main__.cone_mantle_control = MantleControl(k, p, mantle_id, members)
+    r_min = min(float(np.min(cell[1])), float(np.min(template["radii"])) * p["size_m"] * (1 - p["size_spread"]))
+    O.engines = engines(bonder, mindlin, r_min)
+    O.dt = p["timestep_safety"] * r_min * math.sqrt(p["density_kg_m3"] / O.materials[rock].young)
+    run = CrusherRun(p, k, feed, bonder, control, Regions(k, p, feed.spacing))
+    with ctx.timer("build_s"):
+        run.first_fill()
+    with ctx.timer("stepping_s"):
+        moving_s = run.run(max(1, int(round(p["sample_interval_s"] / O.dt))))
     bonder.check()
-    break_z = [(t, z) for t, _, _, z, _ in bonder.events]  # when and at which height each bond broke
-    out = respond(ctx, p, k, np.array(rows), np.array(kin_rows), product, residence, break_z, bonds_made, feed,
-                  max_spheres, len(replaced_at))
-    out["responses"]["lost_mass_fraction"] = lost_mass / feed.fed_mass if feed.fed_mass else 0.0
-    out["diagnostics"]["leaked_spheres"] = leaks
+    out = respond(ctx, run)
+    out["diagnostics"]["leaked_spheres"] = run.regions.leaks
     out["diagnostics"]["stepping_after_mantle_start_s"] = moving_s
     # what YADE was given after modulus_reduction: the rock's contact modulus and the bonds' strength
     out["diagnostics"]["rock_young_modulus_Pa"] = O.materials[rock].young
     out["diagnostics"]["bond_tensile_strength_Pa"] = bonder.strengths[0]
-    out["diagnostics"]["first_leaks"] = leak_log
+    out["diagnostics"]["first_leaks"] = run.regions.leak_log
     return out
 
 
-def respond(ctx, p, k, rows, kin, product, residence, break_z, bonds_made, feed, max_spheres, replaced):
-    """Steady-window responses and the series."""
-    t = rows[:, 0]
-    # the window is a whole number of eccentric cycles ending at the last sample: the mantle loads and
-    # unloads the bed once per cycle, and a part cycle weighs one of the two
+def steady_window(t, p):
+    """The steady window: a whole number of eccentric cycles ending at the last sample (the mantle loads and
+    unloads the bed once per cycle, and a part cycle weighs one of the two); (start time, cycles, samples in it)."""
     cycles = int(math.floor((t[-1] - p["steady_start_s"]) * p["eccentric_frequency_Hz"] + 1e-9))
     start = t[-1] - cycles / p["eccentric_frequency_Hz"] if cycles >= 1 else p["steady_start_s"]
-    steady = t >= start - 1e-12
-    if steady.sum() < 3:
-        raise SceneFailure("bad_params", "max_time_s %.3g leaves fewer than three samples after steady_start_s %.3g"
-                           % (p["max_time_s"], p["steady_start_s"]))
+    return start, cycles, scene_kit.steady_samples(t, start, p)
+
+
+def breakage_level(break_z, start, k):
+    """Histogram of the heights bonds broke at in the window (all of them if none did) and its mode (m)."""
+    zb = np.array([z for tb, z in break_z if tb >= start] or [z for _, z in break_z])
+    edges = np.linspace(k.concave[0, 1], k.concave[-1, 1], 16)
+    if not len(zb):
+        return np.zeros(15), edges, float("nan")
+    hist, edges = np.histogram(zb, bins=edges)
+    return hist, edges, float(0.5 * (edges[np.argmax(hist)] + edges[np.argmax(hist) + 1]))
+
+
+def respond(ctx, run):
+    """Steady-window responses and the series."""
+    p, k, feed = run.p, run.k, run.feed
+    m = dict(zip(MACHINE_COLUMNS, np.array(run.machine).T))
+    kin = dict(zip(KINEMATICS_COLUMNS, np.array(run.kinematics).reshape(-1, len(KINEMATICS_COLUMNS)).T))
+    t = m["time_s"]
+    start, cycles, steady = steady_window(t, p)
     ts = t[steady]
-    capacity = cc.slope(ts, rows[steady, 1])
-    power = float(rows[steady, 6].mean())
-    fz = rows[steady, 9]
+    capacity = cc.slope(ts, m["discharged_mass_kg"][steady])
+    power = float(m["power_W"][steady].mean())
+    fz = m["hydroset_force_N"][steady]
     area = p["hydroset_area_m2"]
     moving = t >= k.start + 1.0 / p["eccentric_frequency_Hz"] * 0.25
-    freq = cc.dominant_frequency(t[moving], rows[moving, 9])
+    freq = cc.dominant_frequency(t[moving], m["hydroset_force_N"][moving])
     # new bonds come in with every replaced rock, so the rate is the slope of the bonds broken so far
-    bonds_rate = cc.slope(ts, rows[steady, 5])
-    in_window = [x for x in product if x[0] >= start] or product
+    bonds_rate = cc.slope(ts, m["broken_bonds"][steady])
+    in_window = [x for x in run.product if x[0] >= start] or run.product
     sizes = np.array([x[2] for x in in_window])
     masses = np.array([x[1] for x in in_window])
-
-    zb = np.array([z for tb, z in break_z if tb >= start] or [z for _, z in break_z])
-    if len(zb):
-        hist, edges = np.histogram(zb, bins=np.linspace(k.concave[0, 1], k.concave[-1, 1], 16))
-        level = float(0.5 * (edges[np.argmax(hist)] + edges[np.argmax(hist) + 1]))
-    else:
-        hist, edges, level = np.zeros(15), np.linspace(k.concave[0, 1], k.concave[-1, 1], 16), float("nan")
+    break_z = [(tb, z) for tb, _, _, z, _ in run.bonder.events]  # when and at which height each bond broke
+    hist, edges, level = breakage_level(break_z, start, k)
     close, open_ = k.gaps(0.0)
     # the gaps of the mantle YADE moved: its measured tilt in the gap function, at the sampled times
-    tilt_meas = kin[:, 2] if len(kin) else np.array([k.gamma])
-    gamma_meas = float(np.median(tilt_meas[kin[:, 0] >= k.start])) if len(kin) and np.any(kin[:, 0] >= k.start) else k.gamma
+    after = kin["time_s"] >= k.start
+    gamma_meas = float(np.median(kin["tilt_rad"][after])) if np.any(after) else k.gamma
     css_meas, oss_meas = k.gaps(0.0, gamma_meas)
-    res = float(np.mean(residence)) if residence else float("nan")
+    res = float(np.mean(run.residence)) if run.residence else float("nan")
+    forces = np.column_stack([m["force_x_N"][steady], m["force_y_N"][steady], fz])
     responses = {
         "mass_flow_kg_s": capacity, "throughput_t_h": capacity * 3.6,
         "steady_window_start_s": float(ts[0]), "steady_window_end_s": float(ts[-1]),
@@ -552,41 +589,39 @@ def respond(ctx, p, k, rows, kin, product, residence, break_z, bonds_made, feed,
         "product_bonded_fraction": float(masses[np.array([x[3] for x in in_window], bool)].sum() / masses.sum())
         if len(masses) else float("nan"),
         "power_W": power, "specific_energy_J_kg": power / capacity if capacity > 0 else float("nan"),
-        "mantle_force_N": float(np.mean(np.linalg.norm(rows[steady, 7:10], axis=1))),
+        "mantle_force_N": float(np.mean(np.linalg.norm(forces, axis=1))),
         "mantle_vertical_force_N": float(fz.mean()),
         "hydroset_pressure_Pa": float(fz.mean()) / area, "hydroset_pressure_max_Pa": float(fz.max()) / area,
         "pressure_frequency_Hz": freq, "pressure_frequency_ratio": freq / p["eccentric_frequency_Hz"],
         "bond_breakage_rate_1_s": bonds_rate,
-        "broken_bond_fraction": float(len(break_z)) / bonds_made if bonds_made else float("nan"),
+        "broken_bond_fraction": float(len(break_z)) / run.bonds_made if run.bonds_made else float("nan"),
         "compression_level_m": level,
-        "mass_in_chamber_kg": float(rows[steady, 3].mean()),
-        "choke_fed_fraction": float(rows[steady, 13].mean()),
+        "mass_in_chamber_kg": float(m["chamber_mass_kg"][steady].mean()),
+        "choke_fed_fraction": float(m["hopper_full"][steady].mean()),
         "residence_time_s": res, "compressions_per_rock": res * p["eccentric_frequency_Hz"],
         "css_kinematic_m": close, "oss_kinematic_m": open_, "css_measured_m": css_meas, "oss_measured_m": oss_meas,
         "nutation_angle_rad": k.gamma, "mantle_lift_m": k.lift,
-        "mantle_spin_Hz": float(rows[-1, 10]) / (2 * math.pi),
-        "replaced_rocks": float(replaced), "too_small_rocks": float(len(feed.too_small)),
+        "mantle_spin_Hz": float(m["spin_rad_s"][-1]) / (2 * math.pi),
+        "replaced_rocks": float(len(run.replaced_at)), "too_small_rocks": float(len(feed.too_small)),
         "meta_solid_fraction": float(np.mean(feed.solid_fractions)) if feed.solid_fractions else float("nan"),
-        "max_spheres": float(max_spheres),
-        "discharged_pieces": float(len(product)),
+        "max_spheres": float(run.max_spheres),
+        "discharged_pieces": float(len(run.product)),
+        "lost_mass_fraction": run.lost_mass / feed.fed_mass if feed.fed_mass else 0.0,
     }
-    ctx.add_series("machine", ["time_s", "discharged_mass_kg", "fed_mass_kg", "chamber_mass_kg", "intact_bonds",
-                               "broken_bonds", "power_W", "force_x_N", "force_y_N", "hydroset_force_N", "spin_rad_s",
-                               "close_azimuth_rad", "spheres", "hopper_full", "spin_torque_Nm"], rows.tolist())
+    ctx.add_series("machine", list(MACHINE_COLUMNS), np.array(run.machine).tolist())
     sieves = np.geomspace(max(p["sphere_radius_m"], 1e-4), 2 * p["size_m"] * (1 + p["size_spread"]), 12)
     passing = [float(masses[sizes <= s].sum() / masses.sum()) if len(masses) else float("nan") for s in sieves]
     ctx.add_series("product_psd", ["sieve_m", "passing"], list(zip(sieves.tolist(), passing)))
     # every discharged piece, so runs (seeds) can be pooled into one product
     ctx.add_series("product_pieces", ["time_s", "mass_kg", "size_m", "bonded"],
-                   [[tb, mass, size, float(bonded)] for tb, mass, size, bonded in product])
+                   [[tb, mass, size, float(bonded)] for tb, mass, size, bonded in run.product])
     ctx.add_series("breakage_level", ["z_m", "broken_bonds"], list(zip((0.5 * (edges[1:] + edges[:-1])).tolist(),
                                                                      hist.tolist())))
-    ctx.add_series("kinematics", ["time_s", "axis_error_rad", "tilt_rad", "lean_azimuth_rad", "spin_angle_rad",
-                                  "facet_drift_rad", "facet_spin_rad_s"],
-                   kin.tolist())
+    ctx.add_series("kinematics", list(KINEMATICS_COLUMNS), np.array(run.kinematics).tolist())
     return {"responses": responses,
             "diagnostics": {"steps": O.iter, "dt_s": O.dt, "rocks_left": len(feed.rocks), "fed_mass_kg": feed.fed_mass,
-                            "sector_share": k.share, "axis_error_max_rad": float(kin[:, 1].max()) if len(kin) else None,
+                            "sector_share": k.share,
+                            "axis_error_max_rad": float(kin["axis_error_rad"].max()) if len(run.kinematics) else None,
                             "measured_tilt_rad": gamma_meas}}
 
 

@@ -10,13 +10,18 @@ two signal measures the section scene reports (a dominant frequency, a fitted sl
 """
 import csv
 import math
+import os
 
 import numpy as np
 
 from clump_templates import read_stl
 
 
-class ProfileError(ValueError):
+class ChamberError(ValueError):
+    """A chamber that cannot be built from the parameters: says why."""
+
+
+class ProfileError(ChamberError):
     """A profile file that cannot be a liner: says which file, line and why."""
 
 
@@ -231,3 +236,47 @@ def mass_percentile(sizes, masses, q):
         return float("nan")
     order = np.argsort(sizes)
     return float(np.interp(q, np.cumsum(masses[order]) / masses.sum(), sizes[order]))
+
+
+def load_profile(value, chambers_dir):
+    """A shipped chamber profile's name (in ``chambers_dir``) or a path: CSV, or an STL liner in m."""
+    path = value if os.path.isabs(value) else os.path.join(chambers_dir, value)
+    return profile_from_stl(path) if path.lower().endswith(".stl") else read_profile(path)
+
+
+class Kinematics:
+    """The chamber's geometry and the mantle's motion: the nutation angle that gives the throw, the lift that
+    gives the close side setting, the axis and the gaps at any azimuth (raises ChamberError)."""
+
+    def __init__(self, p, chambers_dir):
+        self.mantle0 = load_profile(p["mantle_profile"], chambers_dir)
+        self.concave = load_profile(p["concave_profile"], chambers_dir)
+        self.pivot = np.array([0.0, 0.0, p["pivot_height_m"]])
+        self.omega = 2 * math.pi * p["eccentric_frequency_Hz"]
+        try:
+            self.gamma = nutation_for_throw(self.mantle0, self.concave, p["pivot_height_m"], p["throw_m"])
+            self.lift = mantle_lift_for_css(self.mantle0, self.concave, p["pivot_height_m"], self.gamma, p["css_m"])
+        except ValueError as exc:
+            raise ChamberError("chamber: %s" % exc)
+        self.mantle = self.mantle0 + (0.0, self.lift)
+        top = self.mantle[-1]
+        self.mantle_capped = np.vstack([self.mantle, (0.002, top[1] + 0.6 * top[0])])  # a ~30 degree cone cap
+        self.phi = p["sector_angle_rad"]
+        self.share = self.phi / (2 * math.pi)  # the sector's share of the machine
+        self.start = p["mantle_start_s"]
+        tip = tilt(np.array([self.pivot + (0.0, 0.0, 1.0)]), self.pivot[2], self.gamma, 0.0)[0] - self.pivot
+        self.a0 = (float(tip[0]), float(tip[2]))  # the axis leaning away from a close side at azimuth 0
+
+    def close_azimuth(self, t):
+        return self.omega * max(0.0, t - self.start)
+
+    def axis(self, psi):
+        """The mantle's axis (unit, upwards) when its close side is at azimuth ``psi`` (the lean at 0, turned)."""
+        return np.array([self.a0[0] * math.cos(psi), self.a0[0] * math.sin(psi), self.a0[1]])
+
+    def gaps(self, psi, gamma=None):
+        """(close side, open side) settings (m) of the mantle tilted towards ``psi`` (by ``gamma``, or as set)."""
+        gamma = self.gamma if gamma is None else gamma
+        z_range = (self.concave[0, 1], self.mantle[0, 1] + 0.002)
+        return (gap_at(self.mantle, self.concave, self.pivot[2], gamma, psi, psi, z_range=z_range),
+                gap_at(self.mantle, self.concave, self.pivot[2], gamma, psi, psi + math.pi, z_range=z_range))

@@ -186,24 +186,118 @@ def fill_density(g, rocks, member_ids, total_mass):
     return total_mass / g.fill_volume(surface)
 
 
+def engines(p, rock, wall, side, r_member):
+    """Hertz-Mindlin with particle-particle and particle-wall restitution and friction set apart, rolling
+    resistance when asked, no numerical damping in a flow (docs/yade_notes.md)."""
+    from yade.wrapper import (Bo1_Facet_Aabb, Bo1_Sphere_Aabb, Bo1_Wall_Aabb, ForceResetter, Ig2_Facet_Sphere_ScGeom,
+                              Ig2_Sphere_Sphere_ScGeom, Ig2_Wall_Sphere_ScGeom, InsertionSortCollider, InteractionLoop,
+                              Ip2_FrictMat_FrictMat_MindlinPhys, Law2_ScGeom_MindlinPhys_Mindlin, MatchMaker,
+                              NewtonIntegrator)
+
+    mu = lambda key: math.atan(p[key])  # noqa: E731 - friction coefficient -> angle
+    e_pp, e_pw = p["restitution"], p["wall_restitution"]
+    pairs = lambda a, b: MatchMaker(matches=[(rock, rock, a), (rock, wall, b), (rock, side, b)])  # noqa: E731
+    return [
+        ForceResetter(),
+        InsertionSortCollider([Bo1_Sphere_Aabb(), Bo1_Facet_Aabb(), Bo1_Wall_Aabb()], verletDist=0.2 * r_member),
+        InteractionLoop(
+            [Ig2_Sphere_Sphere_ScGeom(), Ig2_Facet_Sphere_ScGeom(), Ig2_Wall_Sphere_ScGeom()],
+            [Ip2_FrictMat_FrictMat_MindlinPhys(
+                en=pairs(e_pp, e_pw), es=pairs(e_pp, e_pw),
+                frictAngle=MatchMaker(matches=[(rock, rock, mu("friction_coefficient")),
+                                               (rock, wall, mu("wall_friction_coefficient")),
+                                               (rock, side, mu("side_wall_friction_coefficient"))]),
+                eta=p["rolling_friction_coefficient"],
+                krot=p["rolling_stiffness_factor"] * p["young_modulus_Pa"] * r_member ** 3)],
+            [Law2_ScGeom_MindlinPhys_Mindlin(includeMoment=p["rolling_friction_coefficient"] > 0)],
+        ),
+        NewtonIntegrator(damping=0.0, gravity=(0, 0, -9.81)),
+    ]
+
+
+class FlowRun:
+    """The device running: the door opens, the discharged mass is weighed, the rebound off the end wall and the
+    marker rocks followed, until the rocks settle or time runs out."""
+
+    def __init__(self, p, g, rocks, door_ids, member_ids, markers, d_max, box):
+        self.p, self.g, self.rocks, self.door_ids, self.member_ids, self.markers = p, g, rocks, door_ids, member_ids, markers
+        self.box_lo, self.box_hi = box
+        self.masses = np.array([b.state.mass for b in rocks])
+        self.total_mass = float(self.masses.sum())
+        self.rebound = flow_measures.WallRebound(g.wall_x, 1.5 * d_max, p["rebound_window_s"]) \
+            if g.wall_x is not None else None
+        self.discharged = np.zeros(len(rocks), dtype=bool)
+        self.below = g.z_out - 0.5 * d_max
+        self.mass_series, self.marker_rows = [], []  # (time after the door opened, discharged mass); markers
+        self.door_open, self.t_open, self.bulk_density = False, None, None
+        self.end_reason, self.t_settled = "time_limit", float("nan")
+        self.pos = None
+
+    def run(self, sample_steps):
+        from yade import utils
+
+        p = self.p
+        settle_ke = 0.5 * self.total_mass * p["settle_speed_m_s"] ** 2
+        while O.time < p["max_time_s"]:
+            scene_kit.advance(sample_steps)
+            if not self.door_open and O.time >= p["door_open_time_s"]:
+                self.open_door()
+            self.pos = pos = np.array([[b.state.pos[0], b.state.pos[1], b.state.pos[2]] for b in self.rocks])
+            self.check_inside(pos)
+            if self.door_open:
+                self.weigh(pos)
+            for k, m in enumerate(self.markers):
+                self.marker_rows.append((O.time, k, pos[m, 0], pos[m, 1], pos[m, 2]))
+            if O.iter % 300 < sample_steps:
+                scene_kit.check_health(self.box_lo, self.box_hi, p["max_speed_m_s"])
+            if self.door_open and O.time - self.t_open > p["min_flow_time_s"] and utils.kineticEnergy() < settle_ke:
+                self.end_reason, self.t_settled = "settled", O.time - self.t_open
+                break
+        if not self.door_open:
+            raise SceneFailure("bad_params", "max_time_s ended the run before the door opened")
+
+    def open_door(self):
+        for i in self.door_ids:
+            O.bodies.erase(i)
+        self.door_open, self.t_open = True, O.time
+        self.bulk_density = fill_density(self.g, self.rocks, self.member_ids, self.total_mass)
+
+    def check_inside(self, pos):
+        """A non-finite rock or one out of the device's box ends the run as exploded."""
+        if not np.all(np.isfinite(pos)):
+            raise SceneFailure("exploded", "a rock has a non-finite position at step %d" % O.iter)
+        box_lo, box_hi = self.box_lo, self.box_hi
+        outside = np.flatnonzero(np.any((pos < box_lo) | (pos > box_hi), axis=1))
+        if len(outside):
+            k = outside[0]
+            raise SceneFailure("exploded", "rock %d left the device box %s-%s at step %d (t = %.3f s): "
+                               "position %s, velocity %s" % (k, np.round(box_lo, 3).tolist(),
+                                                             np.round(box_hi, 3).tolist(), O.iter, O.time,
+                                                             np.round(pos[k], 3).tolist(),
+                                                             [round(self.rocks[k].state.vel[j], 3) for j in range(3)]))
+
+    def weigh(self, pos):
+        """The rocks below the outlet are discharged: their mass, and the fresh ones' travel to the end wall."""
+        self.discharged |= pos[:, 2] < self.below
+        self.mass_series.append((O.time - self.t_open, float(self.masses[self.discharged].sum())))
+        if self.rebound is not None:
+            fresh = np.flatnonzero(self.discharged)
+            self.rebound.update(fresh, pos[fresh, 0], O.time - self.t_open)
+
+
 def simulate(ctx):
     from yade import utils
-    from yade.wrapper import (Bo1_Facet_Aabb, Bo1_Sphere_Aabb, Bo1_Wall_Aabb, ForceResetter, FrictMat,
-                              Ig2_Facet_Sphere_ScGeom, Ig2_Sphere_Sphere_ScGeom, Ig2_Wall_Sphere_ScGeom,
-                              InsertionSortCollider, InteractionLoop, Ip2_FrictMat_FrictMat_MindlinPhys,
-                              Law2_ScGeom_MindlinPhys_Mindlin, MatchMaker, NewtonIntegrator)
+    from yade.wrapper import FrictMat
 
     p = ctx.params
     with ctx.timer("templates_s"):
         template = clump_templates.scene_template(p["shape_stl"], p["clump_spheres"], SHAPES_DIR)
 
-    mu = lambda key: math.atan(p[key])  # noqa: E731 - friction coefficient -> angle
-    rock = O.materials.append(FrictMat(young=p["young_modulus_Pa"], poisson=p["poisson_ratio"],
-                                       density=p["density_kg_m3"], frictionAngle=mu("friction_coefficient")))
-    wall = O.materials.append(FrictMat(young=p["young_modulus_Pa"], poisson=p["poisson_ratio"],
-                                       density=7800.0, frictionAngle=mu("wall_friction_coefficient")))
-    side = O.materials.append(FrictMat(young=p["young_modulus_Pa"], poisson=p["poisson_ratio"],
-                                       density=7800.0, frictionAngle=mu("side_wall_friction_coefficient")))
+    E, nu = p["young_modulus_Pa"], p["poisson_ratio"]
+    rock = O.materials.append(FrictMat(young=E, poisson=nu, density=p["density_kg_m3"],
+                                       frictionAngle=math.atan(p["friction_coefficient"])))
+    wall = O.materials.append(scene_kit.machine_material(E, nu, p["wall_friction_coefficient"]))
+    side = O.materials.append(scene_kit.machine_material(E, nu, p["side_wall_friction_coefficient"]))
     d_max = p["size_m"] * (1 + p["size_spread"])
     g = Geometry(p, d_max)
     with ctx.timer("build_s"):
@@ -212,115 +306,61 @@ def simulate(ctx):
         door_ids = build_walls(g, O.materials[wall], O.materials[side], z_high)
         rock_ids, member_ids = clump_templates.add_clumps(template, sizes, centres0, rng, O.materials[rock])
     rocks = [O.bodies[i] for i in rock_ids]
-    masses = np.array([b.state.mass for b in rocks])
-    total_mass = float(masses.sum())
     markers = pick_markers(g, centres0)
-    r_member = float(np.min(template["radii"])) * p["size_m"]
-
-    e_pp, e_pw = p["restitution"], p["wall_restitution"]
-    pairs = lambda a, b: MatchMaker(matches=[(rock, rock, a), (rock, wall, b), (rock, side, b)])  # noqa: E731
-    O.engines = [
-        ForceResetter(),
-        InsertionSortCollider([Bo1_Sphere_Aabb(), Bo1_Facet_Aabb(), Bo1_Wall_Aabb()], verletDist=0.2 * r_member),
-        InteractionLoop(
-            [Ig2_Sphere_Sphere_ScGeom(), Ig2_Facet_Sphere_ScGeom(), Ig2_Wall_Sphere_ScGeom()],
-            [Ip2_FrictMat_FrictMat_MindlinPhys(
-                en=pairs(e_pp, e_pw), es=pairs(e_pp, e_pw),
-                frictAngle=MatchMaker(matches=[(rock, rock, mu("friction_coefficient")), (rock, wall, mu("wall_friction_coefficient")),
-                                               (rock, side, mu("side_wall_friction_coefficient"))]),
-                eta=p["rolling_friction_coefficient"],
-                krot=p["rolling_stiffness_factor"] * p["young_modulus_Pa"] * r_member ** 3)],
-            [Law2_ScGeom_MindlinPhys_Mindlin(includeMoment=p["rolling_friction_coefficient"] > 0)],
-        ),
-        NewtonIntegrator(damping=0.0, gravity=(0, 0, -9.81)),  # no numerical damping in a flow (docs/yade_notes.md)
-    ]
+    O.engines = engines(p, rock, wall, side, float(np.min(template["radii"])) * p["size_m"])
     O.dt = p["timestep_safety"] * utils.PWaveTimeStep()
 
-    bed_lo, bed_hi = g.bed_range()
     margin = 4 * spacing
     ends = g.floor_ends()
-    box_lo = (min(ends) - margin, -margin, -margin)
-    box_hi = (max(ends) + margin, g.depth + margin, z_high + margin)
-    rebound = flow_measures.WallRebound(g.wall_x, 1.5 * d_max, p["rebound_window_s"]) if g.wall_x is not None else None
+    box = ((min(ends) - margin, -margin, -margin), (max(ends) + margin, g.depth + margin, z_high + margin))
+    run = FlowRun(p, g, rocks, door_ids, member_ids, markers, d_max, box)
     sample_steps = max(1, int(round(p["sample_interval_s"] / O.dt)))
-    discharged = np.zeros(len(rocks), dtype=bool)
-    below = g.z_out - 0.5 * d_max
-    mass_series, marker_rows = [], []
-    door_open = False
-    settle_ke = 0.5 * total_mass * p["settle_speed_m_s"] ** 2
-    end_reason = "time_limit"
-    t_settled = float("nan")
     with ctx.timer("stepping_s"):
-        while O.time < p["max_time_s"]:
-            scene_kit.advance(sample_steps)
-            if not door_open and O.time >= p["door_open_time_s"]:
-                for i in door_ids:
-                    O.bodies.erase(i)
-                door_open, t_open = True, O.time
-                bulk_density = fill_density(g, rocks, member_ids, total_mass)
-            pos = np.array([[b.state.pos[0], b.state.pos[1], b.state.pos[2]] for b in rocks])
-            if not np.all(np.isfinite(pos)):
-                raise SceneFailure("exploded", "a rock has a non-finite position at step %d" % O.iter)
-            outside = np.flatnonzero(np.any((pos < box_lo) | (pos > box_hi), axis=1))
-            if len(outside):
-                k = outside[0]
-                raise SceneFailure("exploded", "rock %d left the device box %s-%s at step %d (t = %.3f s): "
-                                   "position %s, velocity %s" % (k, np.round(box_lo, 3).tolist(),
-                                                                 np.round(box_hi, 3).tolist(), O.iter, O.time,
-                                                                 np.round(pos[k], 3).tolist(),
-                                                                 [round(rocks[k].state.vel[j], 3) for j in range(3)]))
-            if door_open:
-                discharged |= pos[:, 2] < below
-                mass_series.append((O.time - t_open, float(masses[discharged].sum())))
-                if rebound is not None:
-                    fresh = np.flatnonzero(discharged)
-                    rebound.update(fresh, pos[fresh, 0], O.time - t_open)
-            for k, m in enumerate(markers):
-                marker_rows.append((O.time, k, pos[m, 0], pos[m, 1], pos[m, 2]))
-            if O.iter % 300 < sample_steps:
-                scene_kit.check_health(box_lo, box_hi, p["max_speed_m_s"])
-            if door_open and O.time - t_open > p["min_flow_time_s"] and utils.kineticEnergy() < settle_ke:
-                end_reason, t_settled = "settled", O.time - t_open
-                break
-    if not door_open:
-        raise SceneFailure("bad_params", "max_time_s ended the run before the door opened")
+        run.run(sample_steps)
+    return respond(ctx, run, template, sizes, d_max, sample_steps)
 
-    fraction = float(masses[discharged].sum() / total_mass)
+
+def respond(ctx, run, template, sizes, d_max, sample_steps):
+    """The mass flow in its window, the repose angle of the bed, the rebound, and the series."""
+    p, g, pos, masses = run.p, run.g, run.pos, run.masses
+    fraction = float(masses[run.discharged].sum() / run.total_mass)
     if fraction < p["min_discharged_fraction"]:
         raise SceneFailure("clogged", "the outlet clogged: %.1f %% of the mass left the hopper (%s at t = %.3f s); "
-                           "widen the outlet (now %.1f largest rocks wide)" % (100 * fraction, end_reason, O.time,
+                           "widen the outlet (now %.1f largest rocks wide)" % (100 * fraction, run.end_reason, O.time,
                                                                                  g.outlet / d_max),
                            {"discharged_fraction": fraction})
-    t_series = np.array([t for t, _ in mass_series])
-    m_series = np.array([m for _, m in mass_series])
+    t_series = np.array([t for t, _ in run.mass_series])
+    m_series = np.array([m for _, m in run.mass_series])
     rate, w0, w1 = flow_measures.mass_flow_rate(t_series, m_series, p["flow_window_low"], p["flow_window_high"])
     # the bed: rocks that left the hopper and lie in the bed's x range
-    top = np.array([max(O.bodies[m].state.pos[2] + O.bodies[m].shape.radius for m in ms) for ms in member_ids])
-    in_bed = discharged & (pos[:, 0] > bed_lo) & (pos[:, 0] < bed_hi)
+    bed_lo, bed_hi = g.bed_range()
+    top = np.array([max(O.bodies[m].state.pos[2] + O.bodies[m].shape.radius for m in ms) for ms in run.member_ids])
+    in_bed = run.discharged & (pos[:, 0] > bed_lo) & (pos[:, 0] < bed_hi)
     xs, hs = flow_measures.surface_profile(pos[in_bed, 0], top[in_bed], bed_lo, bed_hi, p["surface_bin_m"])
     angle, fit = flow_measures.repose_sigmoid(xs, hs)
-    ctx.add_series("discharge", ["time_s", "discharged_mass_kg"], mass_series)
-    ctx.add_series("markers", ["time_s", "marker", "x_m", "y_m", "z_m"], marker_rows)
+    ctx.add_series("discharge", ["time_s", "discharged_mass_kg"], run.mass_series)
+    ctx.add_series("markers", ["time_s", "marker", "x_m", "y_m", "z_m"], run.marker_rows)
     ctx.add_series("bed_surface", ["x_m", "surface_height_m"], list(zip(xs.tolist(), hs.tolist())))
     ctx.add_series("final_state", ["x_m", "y_m", "z_m", "size_m"],
                    [(float(a), float(b), float(c), float(di)) for (a, b, c), di in zip(pos, sizes)])
+    rebound = run.rebound
     responses = {
         "mass_flow_kg_s": rate,
         "repose_angle_rad": angle,
         "repose_angle_linear_rad": flow_measures.repose_linear(xs, hs),
-        "discharged_mass_kg": float(masses[discharged].sum()),
+        "discharged_mass_kg": float(masses[run.discharged].sum()),
         "discharged_fraction": fraction,
-        "time_to_settle_s": t_settled,
-        "settled": 1.0 if end_reason == "settled" else 0.0,
+        "time_to_settle_s": run.t_settled,
+        "settled": 1.0 if run.end_reason == "settled" else 0.0,
         "rebound_distance_m": rebound.median_distance(int(p["rebound_sample"])) if rebound else float("nan"),
-        "bulk_density_kg_m3": bulk_density,
-        "total_mass_kg": total_mass,
-        "clump_count": float(len(rocks)),
-        "sphere_count": float(len(rocks) * len(template["radii"])),
+        "bulk_density_kg_m3": run.bulk_density,
+        "total_mass_kg": run.total_mass,
+        "clump_count": float(len(run.rocks)),
+        "sphere_count": float(len(run.rocks) * len(template["radii"])),
         "simulated_time_s": float(O.time),
     }
     return {"responses": responses, "diagnostics": {
-        "end_reason": end_reason, "flow_window_s": [w0, w1], "sigmoid_fit": fit, "door_open_time_s": t_open,
+        "end_reason": run.end_reason, "flow_window_s": [w0, w1], "sigmoid_fit": fit, "door_open_time_s": run.t_open,
         "template": template, "rocks_at_wall": len(rebound.arrived) if rebound else 0, "sample_steps": sample_steps,
         "geometry_m": {"outlet_z": g.z_out, "hopper_top_z": g.z_top, "plane_foot_x": g.plane_foot_x,
                        "plane_foot_z": g.plane_foot_z, "wall_x": g.wall_x, "bed_range": [bed_lo, bed_hi]}}}

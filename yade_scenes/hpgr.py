@@ -71,30 +71,6 @@ def rock_material(p: dict):
                        **common)
 
 
-class Machine:
-    """Dimensions derived once from the parameters (m); the floating roll's law scaled to the modelled width."""
-
-    def __init__(self, p):
-        self.R = p["roll_diameter_m"] / 2
-        self.b = p["roll_width_m"]
-        self.u = p["roll_speed_m_s"]
-        self.s0 = p["start_gap_m"]
-        self.edges = p["edges"]
-        self.w = p["slice_width_m"] if self.edges == "slice" else self.b
-        if self.w > self.b:
-            raise SceneFailure("bad_params", "slice_width_m %.4g is wider than the roll (%.4g m)" % (self.w, self.b))
-        self.scale = self.w / self.b
-        self.law = hpgr_machine.FloatingRoll(p["floating_roll_mass_kg"] * self.scale, p["damping_N_s_m"] * self.scale,
-                                             p["spring_stiffness_N_m"] * self.scale, p["preload_force_N"] * self.scale,
-                                             p["spring_rest_offset_m"], stop_bars=True)
-        self.omega = self.u / self.R
-        self.x_fixed = -(self.R + self.s0 / 2)
-        self.x_float0 = self.R + self.s0 / 2
-
-    def half_width(self, z, gap):
-        return hpgr_machine.wedge_half_width(z, self.R, gap)
-
-
 def roll_clump(m, centre_x, y0, y1, mat, segments):
     """A roll as one kinematic clump of facets (spun by RollControl); (clump id, member ids)."""
     from yade import utils
@@ -258,43 +234,26 @@ class RollControl:
         return out
 
 
-def simulate(ctx):
-    import __main__
-    from yade import utils
-    from yade.wrapper import (Bo1_Facet_Aabb, Bo1_Sphere_Aabb, Bo1_Wall_Aabb, ForceResetter, FrictMat,
-                              Ig2_Facet_Sphere_ScGeom, Ig2_Sphere_Sphere_ScGeom, Ig2_Wall_Sphere_ScGeom,
-                              InsertionSortCollider, InteractionLoop, Ip2_FrictMat_FrictMat_MindlinPhys,
-                              Law2_ScGeom_MindlinPhys_Mindlin, MatchMaker, NewtonIntegrator, PyRunner)
+# the roll series, one row per sample: whole-machine forces and torques (the slice's over its width share)
+ROLL_COLUMNS = ("time_s", "floating_position_m", "floating_velocity_m_s", "gap_m", "particle_force_N",
+                "hydraulic_force_N", "torque_fixed_Nm", "torque_floating_Nm", "on_stop_bars")
+THROUGHPUT_COLUMNS = ("time_s", "passed_mass_kg", "bypass_mass_kg")
 
-    p = ctx.params
-    if p["edges"] not in EDGES:
-        raise SceneFailure("bad_params", "edges must be one of %s" % (EDGES,))
-    m = Machine(p)
-    rng = np.random.default_rng(ctx.seed)
-    with ctx.timer("templates_s"):
-        template = clump_templates.scene_template(p["shape_stl"], p["clump_spheres"], SHAPES_DIR)
 
-    cell = None
-    if p["breakable_fraction"] > 0:  # before anything else: the packing cell is built in a reset scene
-        with ctx.timer("packing_cell_s"):
-            cell = meta_particles.periodic_cell(p["sphere_radius_m"], 1.0, 0.0, 0.2, int(p["cell_spheres"]), ctx.seed)
+def contact_laws(p, rock, roll_mat, side, r_member):
+    """The rocks' contacts with rocks, rolls and walls: Hertz-Mindlin (rolling resistance when asked), or the
+    conical damage model; (ig2 for spheres, sphere aabb, ip2s, law2s)."""
+    from yade.wrapper import (Bo1_Sphere_Aabb, Ig2_Sphere_Sphere_ScGeom, Ip2_FrictMat_FrictMat_MindlinPhys,
+                              Law2_ScGeom_MindlinPhys_Mindlin, MatchMaker)
+
     mu = math.atan
-    if p["contact_model"] not in CONTACT_MODELS:
-        raise SceneFailure("bad_params", "contact_model must be one of %s" % (CONTACT_MODELS,))
-    rock = O.materials.append(rock_material(p))
-    roll_mat = O.materials.append(FrictMat(young=p["young_modulus_Pa"], poisson=p["poisson_ratio"],
-                                           density=7800.0, frictionAngle=mu(p["wall_friction_coefficient"])))
-    side = O.materials.append(FrictMat(young=p["young_modulus_Pa"], poisson=p["poisson_ratio"],
-                                       density=7800.0, frictionAngle=mu(p["side_wall_friction_coefficient"])))
-    r_member = float(np.min(template["radii"])) * p["size_m"] * (1 - p["size_spread"])
     e = p["restitution"]
     mindlin = Ip2_FrictMat_FrictMat_MindlinPhys(
         en=MatchMaker(algo="val", val=e), es=MatchMaker(algo="val", val=e),
-        frictAngle=MatchMaker(matches=[(rock, rock, mu(p["friction_coefficient"])), (rock, roll_mat, mu(p["wall_friction_coefficient"])),
+        frictAngle=MatchMaker(matches=[(rock, rock, mu(p["friction_coefficient"])),
+                                       (rock, roll_mat, mu(p["wall_friction_coefficient"])),
                                        (rock, side, mu(p["side_wall_friction_coefficient"]))], algo="min"),
         eta=p["rolling_friction_coefficient"], krot=p["rolling_stiffness_factor"] * p["young_modulus_Pa"] * r_member ** 3)
-    ig2 = Ig2_Sphere_Sphere_ScGeom()
-    aabb = Bo1_Sphere_Aabb()
     ip2s, law2s = [mindlin], [Law2_ScGeom_MindlinPhys_Mindlin(includeMoment=p["rolling_friction_coefficient"] > 0)]
     if p["contact_model"] == "conical_damage":  # every rock contact (with rocks, rolls, walls) yields at the cap
         from yade.wrapper import (Ip2_FrictMat_FrictMatCDM_MindlinPhysCDM, Ip2_FrictMatCDM_FrictMatCDM_MindlinPhysCDM,
@@ -303,12 +262,151 @@ def simulate(ctx):
         ip2s[:0] = [Ip2_FrictMatCDM_FrictMatCDM_MindlinPhysCDM(frictAngle=friction),
                     Ip2_FrictMat_FrictMatCDM_MindlinPhysCDM(frictAngle=friction)]
         law2s.insert(0, Law2_ScGeom_MindlinPhysCDM_HertzMindlinCDM())
-    meta = None
-    r_min = r_member
-    engines = []
+    return Ig2_Sphere_Sphere_ScGeom(), Bo1_Sphere_Aabb(), ip2s, law2s
+
+
+class HpgrRun:
+    """The rolls running: rocks counted through the gap (or past the ends) and erased below, shot-out rocks
+    counted, the chute choke fed, the rolls and the flake sampled."""
+
+    def __init__(self, p, m, feed, control, fixed, floating, bonder, rng, z_top):
+        self.p, self.m, self.feed, self.control, self.bonder, self.rng = p, m, feed, control, bonder, rng
+        self.fixed, self.floating = fixed, floating
+        zf = p["feed_height_m"]
+        self.half_chute = float(m.half_width(zf, m.s0))
+        self.z_insert = zf + feed.spacing / 2
+        self.z_count = -feed.d_max  # through the gap (or past the ends) once the centre is a rock size below the line
+        self.z_erase = -max(0.1, 4 * feed.d_max)
+        self.feed_box = ((-self.half_chute, 0.0, self.z_insert), (self.half_chute, m.w, self.z_insert + 2 * feed.spacing))
+        self.health_box = ((m.x_fixed - m.R - 1.0, -1.0, self.z_erase - 1.0), (m.x_float0 + m.R + 1.0, m.w + 1.0, z_top + 1.0))
+        self.passed_mass = self.bypass_mass = self.ejected_mass = 0.0
+        self.ejected, self.ejections, self.counted = set(), [], set()
+        self.passed_bonds = [0, 0]  # bonds made, bonds still intact, in meta-particles that went through
+        self.roll_rows, self.throughput_rows = [], []  # rows of ROLL_COLUMNS, THROUGHPUT_COLUMNS
+        self.maps = [hpgr_machine.PressureMap(m.R, m.w, p["map_angle_bin_rad"], int(p["map_width_bins"]))
+                     for _ in range(2)]
+        self.map_force_check = np.zeros(2)
+        self.flake_samples = []
+
+    def first_fill(self):
+        """The wedge and the chute up to the feed height (rocks fit between the rolls at the start gap)."""
+        m, zf = self.m, self.p["feed_height_m"]
+
+        def in_wedge(c, r):
+            return abs(c[0]) + r < float(m.half_width(min(c[2], zf), m.s0)) and c[2] - r > 0
+
+        self.feed.fill(in_wedge, (-self.half_chute, 0.0, 0.0), (self.half_chute, m.w, self.z_insert + self.feed.spacing),
+                       (0, 0, 0), self.p["breakable_fraction"])
+
+    def run(self, sample_steps):
+        p, m = self.p, self.m
+        while O.time < p["max_time_s"]:
+            scene_kit.advance(sample_steps)
+            means = self.control.means()
+            gap = m.s0 + self.control.x
+            ids, pos, speed = self.feed.positions()
+            if len(pos) and not (np.all(np.isfinite(pos)) and np.all(np.isfinite(speed))):
+                raise SceneFailure("exploded", "a rock has a non-finite position or velocity at step %d" % O.iter)
+            self.count_ejected(ids, pos, speed)
+            self.count_passed(ids, pos)
+            self.choke_feed(pos)
+            self.sample(means, gap)
+            if O.iter % 500 < sample_steps:
+                scene_kit.check_health(self.health_box[0], self.health_box[1], p["max_speed_m_s"])
+            if gap > m.s0 + 6 * self.feed.d_max:
+                raise SceneFailure("exploded", "the floating roll opened to a gap of %.4g m at t = %.3f s: the preload "
+                                   "cannot hold the bed (raise preload_force_N or spring_stiffness_N_m)" % (gap, O.time))
+
+    def count_ejected(self, ids, pos, speed):
+        """Rocks that do not break jam in the nip, carry the roll force alone and, when they slip, are shot out
+        (the lid sends those going up back into the chute): counted once each."""
+        for k in np.flatnonzero(speed > self.p["eject_speed_m_s"]):
+            if ids[k] not in self.ejected:
+                self.ejected.add(ids[k])
+                self.ejected_mass += self.feed.rocks[ids[k]][0]
+                self.ejections.append((round(O.time, 4), round(float(speed[k]), 2), np.round(pos[k], 4).tolist()))
+
+    def count_passed(self, ids, pos):
+        """Rocks through the gap (their bonds counted) or past the roll ends, once each; erased further down."""
+        feed = self.feed
+        for k in np.flatnonzero(pos[:, 2] < self.z_count) if len(pos) else []:
+            i = ids[k]
+            if i in self.counted:
+                continue
+            self.counted.add(i)
+            mass = feed.rocks[i][0]
+            if 0.0 <= pos[k, 1] <= self.m.w:
+                self.passed_mass += mass
+                if i in feed.meta_bonds:
+                    cluster, made = feed.meta_bonds[i]
+                    self.passed_bonds[0] += made
+                    self.passed_bonds[1] += len(self.bonder.intact(cluster))
+            else:
+                self.bypass_mass += mass
+        for k in np.flatnonzero(pos[:, 2] < self.z_erase) if len(pos) else []:
+            self.counted.discard(ids[k])
+            feed.erase(ids[k])
+
+    def choke_feed(self, pos):
+        """A new batch above the bed whenever its surface is below the feed height."""
+        top = float(pos[pos[:, 2] > 0, 2].max()) if len(pos) and np.any(pos[:, 2] > 0) else 0.0
+        if top < self.p["feed_height_m"]:
+            self.feed.fill(lambda c, r: True, self.feed_box[0], self.feed_box[1], (0, 0, -self.m.u),
+                           self.p["breakable_fraction"])
+
+    def sample(self, means, gap):
+        """One row of the roll and throughput series; in the steady window the pressure maps and the flake."""
+        from yade import utils
+
+        m, control, s = self.m, self.control, self.m.scale
+        self.roll_rows.append((O.time, control.x, control.v, gap, means[0] / s, means[4] / s, means[2] / s,
+                               means[3] / s, means[5]))
+        self.throughput_rows.append((O.time, self.passed_mass / s, self.bypass_mass / s))
+        if O.time < self.p["steady_start_s"]:
+            return
+        for roll, side_sign, mp in ((self.fixed, 1, self.maps[0]), (self.floating, -1, self.maps[1])):
+            c = O.bodies[roll[0]].state.pos
+            pts, frc = contact_forces(set(roll[1]))
+            mp.add((c[0], c[2]), side_sign, pts, frc)
+        self.map_force_check += (utils.sumForces(self.floating[1], (1, 0, 0)), utils.sumForces(self.floating[1], (0, 0, 1)))
+        centres, radii = self.feed.spheres()
+        near = np.abs(centres[:, 2]) < 2 * self.feed.d_max if len(radii) else []
+        self.flake_samples.append(flake_solid_fraction(m, gap, centres[near], radii[near], self.rng))
+
+
+def simulate(ctx):
+    import __main__
+    from yade.wrapper import (Bo1_Facet_Aabb, Bo1_Wall_Aabb, ForceResetter, Ig2_Facet_Sphere_ScGeom,
+                              Ig2_Wall_Sphere_ScGeom, InsertionSortCollider, InteractionLoop, NewtonIntegrator,
+                              PyRunner)
+
+    p = ctx.params
+    if p["edges"] not in EDGES:
+        raise SceneFailure("bad_params", "edges must be one of %s" % (EDGES,))
+    try:
+        m = hpgr_machine.Machine(p)
+    except ValueError as exc:
+        raise SceneFailure("bad_params", str(exc))
+    rng = np.random.default_rng(ctx.seed)
+    with ctx.timer("templates_s"):
+        template = clump_templates.scene_template(p["shape_stl"], p["clump_spheres"], SHAPES_DIR)
+
+    cell = None
+    if p["breakable_fraction"] > 0:  # before anything else: the packing cell is built in a reset scene
+        with ctx.timer("packing_cell_s"):
+            cell = meta_particles.periodic_cell(p["sphere_radius_m"], 1.0, 0.0, 0.2, int(p["cell_spheres"]), ctx.seed)
+    if p["contact_model"] not in CONTACT_MODELS:
+        raise SceneFailure("bad_params", "contact_model must be one of %s" % (CONTACT_MODELS,))
+    rock = O.materials.append(rock_material(p))
+    E, nu = p["young_modulus_Pa"], p["poisson_ratio"]
+    roll_mat = O.materials.append(scene_kit.machine_material(E, nu, p["wall_friction_coefficient"]))
+    side = O.materials.append(scene_kit.machine_material(E, nu, p["side_wall_friction_coefficient"]))
+    r_member = float(np.min(template["radii"])) * p["size_m"] * (1 - p["size_spread"])
+    ig2, aabb, ip2s, law2s = contact_laws(p, rock, roll_mat, side, r_member)
+    meta, bonder, r_min, engines = None, None, r_member, []
     if cell is not None:
-        bonder = bonds.Bonder(p["bond_model"], rock, p["young_modulus_Pa"], p["stiffness_ratio"], mu(p["friction_coefficient"]),
-                              p["density_kg_m3"], p["bond_tensile_strength_Pa"],
+        bonder = bonds.Bonder(p["bond_model"], rock, p["young_modulus_Pa"], p["stiffness_ratio"],
+                              math.atan(p["friction_coefficient"]), p["density_kg_m3"], p["bond_tensile_strength_Pa"],
                               p["bond_shear_ratio"] * p["bond_tensile_strength_Pa"], p["interaction_range"],
                               p["bond_radius_ratio"])
         ig2, aabb = bonder.ig2, bonder.aabb
@@ -318,8 +416,7 @@ def simulate(ctx):
         r_min = min(r_min, float(np.min(cell[1])))
 
     feed = rock_feed.Feed(p, template, O.materials[rock], rng, meta)
-    zf = p["feed_height_m"]
-    z_top = zf + 4 * feed.spacing
+    z_top = p["feed_height_m"] + 4 * feed.spacing
     with ctx.timer("build_s"):
         fixed, floating, rings = build_machine(m, p, O.materials[roll_mat], O.materials[side], z_top, feed.d_max)
     control = RollControl(m, fixed, floating, rings, p["roll_start_s"], p["roll_ramp_s"])
@@ -334,134 +431,28 @@ def simulate(ctx):
         NewtonIntegrator(damping=0.0, gravity=(0, 0, -9.81)),  # no numerical damping in a flow (docs/yade_notes.md)
     ]
     O.dt = p["timestep_safety"] * r_min * math.sqrt(p["density_kg_m3"] / p["young_modulus_Pa"])
-
-    # fill the wedge and the chute up to the feed height (rocks fit between the rolls at the start gap)
-    m.flake_half_height = 0.5 * p["size_m"]
-    half_chute = float(m.half_width(zf, m.s0))
-    z_insert = zf + feed.spacing / 2
-
-    def in_wedge(c, r):
-        return abs(c[0]) + r < float(m.half_width(min(c[2], zf), m.s0)) and c[2] - r > 0
-
+    run = HpgrRun(p, m, feed, control, fixed, floating, bonder, rng, z_top)
     with ctx.timer("build_s"):
-        feed.fill(in_wedge, (-half_chute, 0.0, 0.0), (half_chute, m.w, z_insert + feed.spacing), (0, 0, 0),
-                  p["breakable_fraction"])
-    z_count = -feed.d_max  # through the gap (or past the ends) once the centre is a rock size below the line
-    z_erase = -max(0.1, 4 * feed.d_max)
-    feed_lo, feed_hi = (-half_chute, 0.0, z_insert), (half_chute, m.w, z_insert + 2 * feed.spacing)
-
-    sample_steps = max(1, int(round(p["sample_interval_s"] / O.dt)))
-    passed_mass = bypass_mass = ejected_mass = 0.0
-    ejected, ejections = set(), []
-    passed_bonds = [0, 0]  # bonds made, bonds still intact, in meta-particles that went through
-    roll_rows, passed_rows = [], []
-    maps = [hpgr_machine.PressureMap(m.R, m.w, p["map_angle_bin_rad"], int(p["map_width_bins"])) for _ in range(2)]
-    map_force_check = np.zeros(2)
-    flake_samples = []
-    counted = set()
-    box_lo = (m.x_fixed - m.R - 1.0, -1.0, z_erase - 1.0)
-    box_hi = (m.x_float0 + m.R + 1.0, m.w + 1.0, z_top + 1.0)
+        run.first_fill()
     with ctx.timer("stepping_s"):
-        while O.time < p["max_time_s"]:
-            scene_kit.advance(sample_steps)
-            means = control.means()
-            gap = m.s0 + control.x
-            ids, pos, speed = feed.positions()
-            if len(pos) and not (np.all(np.isfinite(pos)) and np.all(np.isfinite(speed))):
-                raise SceneFailure("exploded", "a rock has a non-finite position or velocity at step %d" % O.iter)
-            # rocks that do not break jam in the nip, carry the roll force alone and, when they slip, are
-            # shot out (the lid sends those going up back into the chute): counted once each
-            for k in np.flatnonzero(speed > p["eject_speed_m_s"]):
-                if ids[k] not in ejected:
-                    ejected.add(ids[k])
-                    ejected_mass += feed.rocks[ids[k]][0]
-                    ejections.append((round(O.time, 4), round(float(speed[k]), 2), np.round(pos[k], 4).tolist()))
-            for k in np.flatnonzero(pos[:, 2] < z_count) if len(pos) else []:
-                i = ids[k]
-                if i in counted:
-                    continue
-                counted.add(i)
-                mass = feed.rocks[i][0]
-                if 0.0 <= pos[k, 1] <= m.w:
-                    passed_mass += mass
-                    if i in feed.meta_bonds:
-                        cluster, made = feed.meta_bonds[i]
-                        passed_bonds[0] += made
-                        passed_bonds[1] += len(meta[1].intact(cluster))
-                else:
-                    bypass_mass += mass
-            for k in np.flatnonzero(pos[:, 2] < z_erase) if len(pos) else []:
-                counted.discard(ids[k])
-                feed.erase(ids[k])
-            # choke feeding: a new batch above the bed whenever its surface is below the feed height
-            top = float(pos[pos[:, 2] > 0, 2].max()) if len(pos) and np.any(pos[:, 2] > 0) else 0.0
-            if top < zf:
-                feed.fill(lambda c, r: True, feed_lo, feed_hi, (0, 0, -m.u), p["breakable_fraction"])
-            roll_rows.append((O.time, control.x, control.v, gap, means[0] / m.scale, means[4] / m.scale,
-                              means[2] / m.scale, means[3] / m.scale, means[5]))
-            passed_rows.append((O.time, passed_mass / m.scale, bypass_mass / m.scale))
-            if O.time >= p["steady_start_s"]:
-                for roll, side_sign, mp in ((fixed, 1, maps[0]), (floating, -1, maps[1])):
-                    c = O.bodies[roll[0]].state.pos
-                    pts, frc = contact_forces(set(roll[1]))
-                    mp.add((c[0], c[2]), side_sign, pts, frc)
-                map_force_check += (utils.sumForces(floating[1], (1, 0, 0)), utils.sumForces(floating[1], (0, 0, 1)))
-                centres, radii = feed.spheres()
-                near = np.abs(centres[:, 2]) < 2 * feed.d_max if len(radii) else []
-                flake_samples.append(flake_solid_fraction(m, gap, centres[near], radii[near], rng))
-            if O.iter % 500 < sample_steps:
-                scene_kit.check_health(box_lo, box_hi, p["max_speed_m_s"])
-            if gap > m.s0 + 6 * feed.d_max:
-                raise SceneFailure("exploded", "the floating roll opened to a gap of %.4g m at t = %.3f s: the preload "
-                                   "cannot hold the bed (raise preload_force_N or spring_stiffness_N_m)" % (gap, O.time))
-    out = respond(ctx, p, m, np.array(roll_rows), np.array(passed_rows), maps, map_force_check, flake_samples,
-                  passed_bonds, feed)
-    out["responses"]["ejected_rocks"] = float(len(ejected))
-    out["responses"]["ejected_mass_fraction"] = ejected_mass / feed.fed_mass
-    out["diagnostics"]["ejections"] = ejections[:50]
+        run.run(max(1, int(round(p["sample_interval_s"] / O.dt))))
+    out = respond(ctx, run)
+    out["diagnostics"]["ejections"] = run.ejections[:50]
     return out
 
 
-def respond(ctx, p, m, roll, passed, maps, map_force_check, flake_samples, passed_bonds, feed):
-    """Steady-window responses and series from the sampled rows."""
-    steady = roll[:, 0] >= p["steady_start_s"]
-    if steady.sum() < 3:
-        raise SceneFailure("bad_params", "max_time_s %.3g leaves fewer than three samples after steady_start_s %.3g"
-                           % (p["max_time_s"], p["steady_start_s"]))
-    t = roll[:, 0]
-    gap = roll[:, 3]
-    gap_mean, gap_std = float(gap[steady].mean()), float(gap[steady].std())
-    rate = float(np.polyfit(passed[steady, 0], passed[steady, 1], 1)[0])  # full-machine kg/s
-    bypass = float(np.polyfit(passed[steady, 0], passed[steady, 2], 1)[0])
-    force = float(roll[steady, 4].mean())  # particle force on the floating roll, full machine (N)
-    t_fix, t_flo = float(roll[steady, 6].mean()), float(roll[steady, 7].mean())
-    power = -(t_fix * m.omega + t_flo * -m.omega)  # the motors work against the bed's torques
-    phi = float(np.nanmean(flake_samples)) if flake_samples else float("nan")
-    flake_density = phi * p["density_kg_m3"]
-    plug = hpgr_machine.plug_flow_mass_flow(flake_density, gap_mean, m.b, m.u)
-    # how long to a steady gap: the 10 ms running mean stays within +-5 % (or 2 sd) of the steady mean after it
+def steady_gap_time(t, gap, gap_mean, gap_std):
+    """How long to a steady gap: the 10 ms running mean stays within +-5 % (or 2 sd) of the steady mean after it."""
     k = max(1, int(round(0.01 / (t[1] - t[0])))) if len(t) > 1 else 1
     smooth = np.convolve(gap, np.ones(k) / k, mode="valid")  # trailing means, ending at t[k-1:]
     band = max(0.05 * gap_mean, 2 * gap_std)
     outside = np.flatnonzero(np.abs(smooth - gap_mean) > band)
-    t_steady = float(t[k - 1 + outside[-1] + 1]) if len(outside) and outside[-1] + 1 < len(smooth) else \
+    return float(t[k - 1 + outside[-1] + 1]) if len(outside) and outside[-1] + 1 < len(smooth) else \
         (float(t[k - 1]) if not len(outside) else float("nan"))
-    sections = []
-    for name, mp, side in (("fixed", maps[0], 1), ("floating", maps[1], -1)):
-        angles, normal, shear = mp.angle_profile()
-        widths, across = mp.width_profile()
-        sections.append((name, mp, side, angles, normal, shear, widths, across))
-    _, fmap, _, angles, normal, shear, widths, across = sections[1]
-    snapshots = max(fmap.snapshots, 1)
-    rebuilt = fmap.total_force_xz(-1)
-    contacts = fmap.force_sum / snapshots
-    summed = map_force_check / snapshots
-    centre = across[len(across) // 3: len(across) - len(across) // 3]
-    edge = np.concatenate([across[:1], across[-1:]])
-    ctx.add_series("roll", ["time_s", "floating_position_m", "floating_velocity_m_s", "gap_m", "particle_force_N",
-                            "hydraulic_force_N", "torque_fixed_Nm", "torque_floating_Nm", "on_stop_bars"],
-                   roll.tolist())
-    ctx.add_series("throughput", ["time_s", "passed_mass_kg", "bypass_mass_kg"], passed.tolist())
+
+
+def pressure_series(ctx, sections):
+    """The pressure maps, angle and width profiles of both rolls as series."""
     map_rows, profile_rows, width_rows = [], [], []
     for k, (name, mp, _, ang, nrm, shr, wid, acr) in enumerate(sections):
         sn, ss = mp.stresses()
@@ -475,11 +466,44 @@ def respond(ctx, p, m, roll, passed, maps, map_force_check, flake_samples, passe
     ctx.add_series("pressure_map", ["roll", "angle_rad", "y_m", "normal_stress_Pa", "shear_stress_Pa"], map_rows)
     ctx.add_series("angle_profile", ["roll", "angle_rad", "normal_stress_Pa", "shear_stress_Pa"], profile_rows)
     ctx.add_series("width_profile", ["roll", "y_m", "normal_stress_Pa"], width_rows)
+
+
+def respond(ctx, run):
+    """Steady-window responses and series from the sampled rows."""
+    p, m, feed = run.p, run.m, run.feed
+    roll = dict(zip(ROLL_COLUMNS, np.array(run.roll_rows).T))
+    passed = dict(zip(THROUGHPUT_COLUMNS, np.array(run.throughput_rows).T))
+    t = roll["time_s"]
+    steady = scene_kit.steady_samples(t, p["steady_start_s"], p)
+    gap = roll["gap_m"]
+    gap_mean, gap_std = float(gap[steady].mean()), float(gap[steady].std())
+    tp = passed["time_s"][steady]
+    rate = float(np.polyfit(tp, passed["passed_mass_kg"][steady], 1)[0])  # full-machine kg/s
+    bypass = float(np.polyfit(tp, passed["bypass_mass_kg"][steady], 1)[0])
+    force = float(roll["particle_force_N"][steady].mean())  # particle force on the floating roll, full machine (N)
+    t_fix, t_flo = float(roll["torque_fixed_Nm"][steady].mean()), float(roll["torque_floating_Nm"][steady].mean())
+    power = -(t_fix * m.omega + t_flo * -m.omega)  # the motors work against the bed's torques
+    phi = float(np.nanmean(run.flake_samples)) if run.flake_samples else float("nan")
+    flake_density = phi * p["density_kg_m3"]
+    plug = hpgr_machine.plug_flow_mass_flow(flake_density, gap_mean, m.b, m.u)
+    sections = []
+    for name, mp, side in (("fixed", run.maps[0], 1), ("floating", run.maps[1], -1)):
+        angles, normal, shear = mp.angle_profile()
+        widths, across = mp.width_profile()
+        sections.append((name, mp, side, angles, normal, shear, widths, across))
+    _, fmap, _, angles, normal, shear, widths, across = sections[1]
+    snapshots = max(fmap.snapshots, 1)
+    centre = across[len(across) // 3: len(across) - len(across) // 3]
+    edge = np.concatenate([across[:1], across[-1:]])
+    ctx.add_series("roll", list(ROLL_COLUMNS), np.array(run.roll_rows).tolist())
+    ctx.add_series("throughput", list(THROUGHPUT_COLUMNS), np.array(run.throughput_rows).tolist())
+    pressure_series(ctx, sections)
     mc = rate / (m.b * 2 * m.R * m.u)  # kg/s / (m^2 m/s) = kg/m^3 (SI of t s/(h m^3))
+    made, intact = run.passed_bonds
     responses = {
         "working_gap_m": gap_mean,
         "working_gap_std_m": gap_std,
-        "steady_gap_time_s": t_steady,
+        "steady_gap_time_s": steady_gap_time(t, gap, gap_mean, gap_std),
         "mass_flow_kg_s": rate,
         "throughput_t_h": rate * 3.6,
         "specific_throughput_kg_m3": mc,
@@ -491,7 +515,7 @@ def respond(ctx, p, m, roll, passed, maps, map_force_check, flake_samples, passe
         "plug_flow_difference": (rate - plug) / plug if plug > 0 else float("nan"),
         "pressing_force_N": force,
         "specific_pressing_force_Pa": force / (2 * m.R * m.b),
-        "hydraulic_force_N": float(roll[steady, 5].mean()),
+        "hydraulic_force_N": float(roll["hydraulic_force_N"][steady].mean()),
         "torque_fixed_Nm": t_fix,
         "torque_floating_Nm": t_flo,
         "power_W": power,
@@ -500,15 +524,19 @@ def respond(ctx, p, m, roll, passed, maps, map_force_check, flake_samples, passe
         "peak_pressure_angle_rad": hpgr_machine.peak_angle(angles, normal),
         "shear_reversal_angle_rad": hpgr_machine.shear_reversal_angle(angles, normal, shear),
         "edge_pressure_ratio": float(edge.mean() / centre.mean()) if len(centre) and centre.mean() > 0 else float("nan"),
-        "stop_bar_fraction": float(roll[steady, 8].mean()),
+        "stop_bar_fraction": float(roll["on_stop_bars"][steady].mean()),
         "natural_frequency_Hz": m.law.natural_frequency_hz,
         "damping_ratio": m.law.damping_ratio,
-        "broken_bond_fraction": 1 - passed_bonds[1] / passed_bonds[0] if passed_bonds[0] else float("nan"),
+        "broken_bond_fraction": 1 - intact / made if made else float("nan"),
         "simulated_time_s": float(O.time),
+        "ejected_rocks": float(len(run.ejected)),
+        "ejected_mass_fraction": run.ejected_mass / feed.fed_mass,
     }
     return {"responses": responses, "diagnostics": {
-        "map_force_floating_N": {"rebuilt_from_map": rebuilt.tolist(), "contacts": contacts.tolist(),
-                                 "sumForces": summed.tolist(), "unmapped": fmap.unmapped_N / snapshots},
+        "map_force_floating_N": {"rebuilt_from_map": fmap.total_force_xz(-1).tolist(),
+                                 "contacts": (fmap.force_sum / snapshots).tolist(),
+                                 "sumForces": (run.map_force_check / snapshots).tolist(),
+                                 "unmapped": fmap.unmapped_N / snapshots},
         "map_snapshots": fmap.snapshots, "rocks_in_scene": len(feed.rocks), "modelled_width_m": m.w,
         "width_scale": m.scale, "template": feed.template, "sample_interval_s": float(t[1] - t[0]) if len(t) > 1 else 0}}
 

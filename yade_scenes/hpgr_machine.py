@@ -62,6 +62,32 @@ class FloatingRoll:
         return x_inf * (1 + (r2 * np.exp(r1 * t) - r1 * np.exp(r2 * t)) / (r1 - r2))
 
 
+class Machine:
+    """Dimensions derived once from the parameters (m); the floating roll's law scaled to the modelled width
+    (raises ValueError for a slice wider than the roll)."""
+
+    def __init__(self, p):
+        self.R = p["roll_diameter_m"] / 2
+        self.b = p["roll_width_m"]
+        self.u = p["roll_speed_m_s"]
+        self.s0 = p["start_gap_m"]
+        self.edges = p["edges"]
+        self.w = p["slice_width_m"] if self.edges == "slice" else self.b
+        if self.w > self.b:
+            raise ValueError("slice_width_m %.4g is wider than the roll (%.4g m)" % (self.w, self.b))
+        self.scale = self.w / self.b
+        self.law = FloatingRoll(p["floating_roll_mass_kg"] * self.scale, p["damping_N_s_m"] * self.scale,
+                                             p["spring_stiffness_N_m"] * self.scale, p["preload_force_N"] * self.scale,
+                                             p["spring_rest_offset_m"], stop_bars=True)
+        self.omega = self.u / self.R
+        self.x_fixed = -(self.R + self.s0 / 2)
+        self.x_float0 = self.R + self.s0 / 2
+        self.flake_half_height = 0.5 * p["size_m"]  # the flake is sampled within half a rock size of the line
+
+    def half_width(self, z, gap):
+        return wedge_half_width(z, self.R, gap)
+
+
 def roll_facet_vertices(radius_m, y0, y1, segments):
     """Quads (4 vertices, relative to the roll centre) of a cylinder about y between y0 and y1."""
     a = np.linspace(0.0, 2 * math.pi, segments + 1)

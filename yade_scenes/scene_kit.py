@@ -323,6 +323,24 @@ def check_health(domain_min, domain_max, max_speed_m_s):
                                % (b.id, speed, max_speed_m_s, O.iter, O.time, np.round(pos, 4).tolist()))
 
 
+def machine_material(young_Pa, poisson_ratio, friction_coefficient):
+    """A machine part's material (liners, rolls, walls, platens): steel's density with the rock's elastic
+    constants, so that a contact with it is as stiff as one between rocks (no smaller time step), and its own
+    friction coefficient (YADE takes the angle)."""
+    from yade.wrapper import FrictMat
+
+    return FrictMat(young=young_Pa, poisson=poisson_ratio, density=7800.0, frictionAngle=math.atan(friction_coefficient))
+
+
+def steady_samples(t, start_s, p):
+    """The samples from ``start_s`` on (a steady window); bad_params when fewer than three are left."""
+    steady = t >= start_s - 1e-12
+    if steady.sum() < 3:
+        raise SceneFailure("bad_params", "max_time_s %.3g leaves fewer than three samples after steady_start_s %.3g"
+                           % (p["max_time_s"], p["steady_start_s"]))
+    return steady
+
+
 def cached_pack(key, build):
     """Load a SpherePack cached under a hash of ``key``, or build and cache it.
 

@@ -135,8 +135,8 @@ def build_rock(ctx, cell, k, rng):
 
     contact = O.materials.append(FrictMat(young=p["young_modulus_Pa"], poisson=p["poisson_ratio"],
                                           frictionAngle=math.atan(p["friction_coefficient"]), density=p["density_kg_m3"]))
-    platen = O.materials.append(FrictMat(young=p["young_modulus_Pa"], poisson=p["poisson_ratio"],
-                                         frictionAngle=math.atan(p["platen_friction_coefficient"]), density=7800.0))
+    platen = O.materials.append(scene_kit.machine_material(p["young_modulus_Pa"], p["poisson_ratio"],
+                                                           p["platen_friction_coefficient"]))
     bonder = bonds.Bonder(p["bond_model"], contact, p["young_modulus_Pa"], p["stiffness_ratio"],
                           math.atan(p["friction_coefficient"]), p["density_kg_m3"], p["bond_tensile_strength_Pa"],
                           p["bond_shear_ratio"] * p["bond_tensile_strength_Pa"], p["interaction_range"],
@@ -253,44 +253,58 @@ def rock_fragments(p, rock):
     return meta_particles.fragments(centres, radii, masses, edges, p["density_kg_m3"]), len(edges)
 
 
+def test_rock(p, rock, k):
+    """Compress one rock to breakage; its row of the rocks table, its force-displacement curve, its pieces."""
+    t0 = time.perf_counter()
+    rec = compress(p, rock)
+    stepping_s = time.perf_counter() - t0
+    pieces, intact = rock_fragments(p, rock)
+    big = [f for f in pieces if f["spheres"] >= p["fragment_min_spheres"]]
+    major = [f for f in pieces if f["mass_kg"] >= p["major_fragment_fraction"] * rock["mass"]]
+    split = rec["split_bond_fraction"]
+    row = {
+        "rock": k, "broken": float(rec["broken"]), "break_force_N": rec.get("break_force", float("nan")),
+        "peak_force_N": rec["peak"], "break_displacement_m": rec.get("break_disp", float("nan")),
+        "break_energy_J": rec.get("break_energy", float("nan")), "height_m": rock["height"],
+        "mass_kg": rock["mass"], "spheres": len(rock["ids"]), "bonds": rock["bonds"],
+        "packing_density": rock["packing_density"], "fragments": len(big),
+        "largest_fragment_fraction": pieces[0]["mass_kg"] / rock["mass"] if pieces else float("nan"),
+        "broken_bond_fraction": 1.0 - intact / float(rock["bonds"]),
+        "major_fragments": len(major), "split_bond_fraction": split,
+        "split": float(split < SPLIT_MAX_BROKEN),  # nan < x is False: a rock that never split
+        "t10": sum(f["mass_kg"] for f in pieces if f["sieve_m"] <= 0.1 * p["size_m"]) / rock["mass"],
+        "specific_energy_J_kg": rec["energy"] / rock["mass"],
+        "tension_breaks": rec["tension_breaks"], "shear_breaks": rec["shear_breaks"],
+        "ejected_spheres": rock["ejected"], "ejection_speed_m_s": rec["ejection_speed"],
+    }
+    curve = [(k, d, f) for d, f in zip(rec["disp"], rec["force"])]
+    return row, curve, [{**f, "rock": k} for f in pieces], stepping_s
+
+
 def simulate(ctx):
     p = ctx.params
     rng = np.random.default_rng(ctx.seed)
     with ctx.timer("packing_s"):
         cell = meta_particles.periodic_cell(p["sphere_radius_m"], p["fine_size_ratio"], p["fine_volume_fraction"],
                                             p["sphere_radius_spread"], p["cell_spheres"], seed=0)
-    sieves = [p["size_m"] * s for s in SIEVES_RELATIVE]
     curves, table, pooled = [], [], []
     t_step, t_check = 0.0, 0.0
     for k in range(int(p["rocks"])):
         rock = build_rock(ctx, cell, k, rng)
-        t0 = time.perf_counter()
-        rec = compress(p, rock)
-        t_step += time.perf_counter() - t0
+        row, curve, pieces, stepping_s = test_rock(p, rock, k)
+        t_step += stepping_s
         t_check += rock["bonder"].check_s
-        pieces, intact = rock_fragments(p, rock)
-        big = [f for f in pieces if f["spheres"] >= p["fragment_min_spheres"]]
-        major = [f for f in pieces if f["mass_kg"] >= p["major_fragment_fraction"] * rock["mass"]]
-        split = rec["split_bond_fraction"]
-        pooled += [{**f, "rock": k} for f in pieces]
-        curves += [(k, d, f) for d, f in zip(rec["disp"], rec["force"])]
-        table.append({
-            "rock": k, "broken": float(rec["broken"]), "break_force_N": rec.get("break_force", float("nan")),
-            "peak_force_N": rec["peak"], "break_displacement_m": rec.get("break_disp", float("nan")),
-            "break_energy_J": rec.get("break_energy", float("nan")), "height_m": rock["height"],
-            "mass_kg": rock["mass"], "spheres": len(rock["ids"]), "bonds": rock["bonds"],
-            "packing_density": rock["packing_density"], "fragments": len(big),
-            "largest_fragment_fraction": pieces[0]["mass_kg"] / rock["mass"] if pieces else float("nan"),
-            "broken_bond_fraction": 1.0 - intact / float(rock["bonds"]),
-            "major_fragments": len(major), "split_bond_fraction": split,
-            "split": float(split < SPLIT_MAX_BROKEN),  # nan < x is False: a rock that never split
-            "t10": sum(f["mass_kg"] for f in pieces if f["sieve_m"] <= 0.1 * p["size_m"]) / rock["mass"],
-            "specific_energy_J_kg": rec["energy"] / rock["mass"],
-            "tension_breaks": rec["tension_breaks"], "shear_breaks": rec["shear_breaks"],
-            "ejected_spheres": rock["ejected"], "ejection_speed_m_s": rec["ejection_speed"],
-        })
+        table.append(row)
+        curves += curve
+        pooled += pieces
     ctx.timings["stepping_s"] = t_step
     ctx.timings["bond_check_s"] = t_check  # part of the stepping
+    return respond(ctx, p, table, curves, pooled, cell)
+
+
+def respond(ctx, p, table, curves, pooled, cell):
+    """Medians over the broken rocks (the lab's statistic), the pooled fragment sizes, and the series."""
+    sieves = [p["size_m"] * s for s in SIEVES_RELATIVE]
     columns = list(table[0])
     ctx.add_series("force_displacement", ["rock", "platen_displacement_m", "force_N"], curves)
     ctx.add_series("rocks", columns, [[row[c] for c in columns] for row in table])
