@@ -12,10 +12,11 @@ import json
 import math
 import os
 import re
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from dem_cal.errors import StudyError
+from dem_cal.errors import DeprecatedName, StudyError
 
 def _shipped_scenes() -> Path:
     """The ``yade_scenes`` folder installed beside dem_cal (a wheel ships it), else the checkout's."""
@@ -112,6 +113,17 @@ class Alias:
         return f"{self.old!r} is the old name of {self.new!r}{how}; write {self.new!r}."
 
 
+def current_values(values: dict, aliases: dict[str, Alias], source: str) -> dict:
+    """name -> value with old names replaced (values converted), a DeprecatedName warning for each."""
+    out = {}
+    for name, value in values.items():
+        if name in aliases:
+            warnings.warn(f"{source}: {aliases[name].message()}", DeprecatedName, stacklevel=3)
+            name, value = aliases[name].new, aliases[name].value(value)
+        out[name] = value
+    return out
+
+
 @dataclass(frozen=True)
 class SceneDeclaration:
     name: str
@@ -137,6 +149,10 @@ class SceneDeclaration:
         values = {n: p.default for n, p in self.parameters.items()}
         values.update(self.fidelity[fidelity].get("defaults", {}))
         return values
+
+    def current_values(self, values: dict, source: str) -> dict:
+        """name -> value with this scene's old names replaced (values converted), a DeprecatedName warning each."""
+        return current_values(values, self.aliases, source)
 
     def code_hash(self) -> str:
         """Hash of the scene script and of the helper modules it imports from its folder."""

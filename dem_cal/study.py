@@ -25,7 +25,7 @@ import yaml
 from dem_cal.cards import read_card
 from dem_cal.errors import DeprecatedName, StudyError
 from dem_cal.executors import check_executor
-from dem_cal.scenes import Alias, SceneDeclaration, load_scene
+from dem_cal.scenes import Alias, SceneDeclaration, current_values, load_scene
 from dem_cal.targets import Target, load_targets
 
 if TYPE_CHECKING:
@@ -334,17 +334,6 @@ def _deprecated(source: str, alias: Alias) -> None:
     warnings.warn(f"{source}: {alias.message()}", DeprecatedName, stacklevel=3)
 
 
-def _current_values(source: str, values: dict, aliases: dict[str, Alias]) -> dict:
-    """name -> value with old names replaced (and their values converted), a warning for each."""
-    out = {}
-    for name, value in values.items():
-        if name in aliases:
-            _deprecated(source, aliases[name])
-            name, value = aliases[name].new, aliases[name].value(value)
-        out[name] = value
-    return out
-
-
 def current_names(source: str, data: dict, scenes: list[SceneDeclaration]) -> dict:
     """The study with the old names of parameters and responses (the scenes' declared aliases) replaced by
     the current ones, values converted where the quantity changed; a DeprecatedName warning for each."""
@@ -374,9 +363,9 @@ def current_names(source: str, data: dict, scenes: list[SceneDeclaration]) -> di
     out = {**data, **{k: renamed(data[k]) for k in ("responses", "targets", "plans", "surrogate", "calibration",
                                                     "report", "screening") if k in data}}
     if isinstance(data.get("fixed"), dict):
-        out["fixed"] = _current_values(source, data["fixed"], aliases)
+        out["fixed"] = current_values(data["fixed"], aliases, source)
     if isinstance(data.get("conditions"), list):
-        out["conditions"] = [_current_values(source, c, aliases) if isinstance(c, dict) else c
+        out["conditions"] = [current_values(c, aliases, source) if isinstance(c, dict) else c
                              for c in data["conditions"]]
     if isinstance(data.get("factors"), list):
         out["factors"] = [factor(f) for f in data["factors"]]
@@ -391,7 +380,7 @@ def _take_material(source: str, base: Path, spec: str | dict, scenes: dict, fide
     key = "material" if isinstance(spec, str) else "material.card"
     card = read_card(source, key, base / card_file)
     aliases = _aliases(list(scenes.values()))
-    current, resolution = (_current_values(f"{source}: {key}: {card.path.name}", values, aliases)
+    current, resolution = (current_values(values, aliases, f"{source}: {key}: {card.path.name}")
                            for values in (card.values, card.resolution))
     taken = {k: v for k, v in current.items() if k not in resolution}  # the resolution: the study's
     if rule == "card":

@@ -2,10 +2,9 @@
 from __future__ import annotations
 
 import tempfile
-import warnings
 from pathlib import Path
 
-from dem_cal.errors import DeprecatedName, StudyError
+from dem_cal.errors import StudyError
 from dem_cal.planning import scene_run_id
 from dem_cal.runner import check_yade, execute_run, write_params
 from dem_cal.scenes import SceneDeclaration, load_scene
@@ -30,10 +29,7 @@ def scene_params(decl: SceneDeclaration, sets: dict[str, float | str] | None, fi
     if fidelity not in decl.fidelity:
         raise StudyError("--fidelity", fidelity, f"scene {decl.name!r} has fidelity levels {sorted(decl.fidelity)}.")
     params = decl.defaults(fidelity)
-    for name, value in (sets or {}).items():
-        if name in decl.aliases:
-            warnings.warn(f"--set: {decl.aliases[name].message()}", DeprecatedName, stacklevel=2)
-            name, value = decl.aliases[name].new, decl.aliases[name].value(value)
+    for name, value in decl.current_values(sets or {}, "--set").items():
         if name not in decl.parameters:
             raise StudyError("--set", name, f"not a parameter of {decl.name!r}. Known: {', '.join(sorted(decl.parameters))}.")
         params[name] = decl.parameters[name].check(value, "--set", name, Path.cwd())

@@ -57,6 +57,9 @@ def simplex_weights(m: int, n: int, seed: int = 0) -> np.ndarray:
     return e / e.sum(axis=1, keepdims=True)
 
 
+_STEP = math.sqrt(np.finfo(float).eps)  # scipy's forward-difference step (relative)
+
+
 def _weighted_with_gradient(F: Objectives, w: np.ndarray, lower: np.ndarray, upper: np.ndarray):
     """x -> (w.F(x), its forward-difference gradient) from one call of F on x and its k steps.
 
@@ -73,8 +76,6 @@ def _weighted_with_gradient(F: Objectives, w: np.ndarray, lower: np.ndarray, upp
 
     return value_and_gradient
 
-
-_STEP = math.sqrt(np.finfo(float).eps)
 
 
 def weighted_sweep(F: Objectives, lower: np.ndarray, upper: np.ndarray, n_weights: int = 21,

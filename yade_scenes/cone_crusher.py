@@ -306,14 +306,18 @@ class Regions:
     def hopper(self, c, r):
         return in_sector(c, r, self.k, self.z_feed, self.z_hop, self.inner, self.outer, self.tilt_margin)
 
+    def mantle_foot(self, z):
+        """The leaning mantle's radius at height z, on its far side (where a sphere inside it is surely in)."""
+        k = self.k
+        return float(np.interp(z, k.mantle_capped[:, 1], k.mantle_capped[:, 0], left=np.nan, right=0.0)) \
+            - k.gamma * (k.pivot[2] - z)
+
     def leaked(self, c, r):
         """Through a liner or a wall: surely inside the mantle, beyond the concave or hopper, a side wall or the top."""
         k = self.k
         rad, az = math.hypot(c[0], c[1]), abs(math.atan2(c[1], c[0]))
         r_conc = float(np.interp(min(max(c[2], k.concave[0, 1]), self.z_top), k.concave[:, 1], k.concave[:, 0]))
-        r_foot = float(np.interp(c[2], k.mantle_capped[:, 1], k.mantle_capped[:, 0], left=np.nan, right=0.0)) \
-            - k.gamma * (k.pivot[2] - c[2])
-        where = [k.mantle[0, 1] < c[2] and rad < r_foot - r,
+        where = [k.mantle[0, 1] < c[2] and rad < self.mantle_foot(c[2]) - r,
                  rad > r_conc + r and c[2] > k.concave[0, 1],
                  az > k.phi / 2 and rad * math.sin(az - k.phi / 2) > r, c[2] > self.z_hop + 0.02]
         for name, hit in zip(self.leaks, where):
