@@ -23,7 +23,7 @@ def pair():
 
 
 @requires_yade
-@pytest.mark.parametrize("case", ["pull", "shear", "bending", "twist"])
+@pytest.mark.parametrize("case", ["pull", "shear", "bending", "twist", "compressed_shear"])
 def test_the_moment_bond_breaks_at_the_load_its_criterion_predicts(pair, case):
     got = pair["moment"][case]
     assert got["broken"]
@@ -33,9 +33,10 @@ def test_the_moment_bond_breaks_at_the_load_its_criterion_predicts(pair, case):
 
 
 @requires_yade
-def test_the_jcfpm_bond_breaks_in_a_pure_pull_at_its_strength(pair):
-    got = pair["jcfpm"]["pull"]
-    assert got["broken"] and got["tension_breaks"] == 1
+@pytest.mark.parametrize("case", ["pull", "shear"])
+def test_the_jcfpm_bond_breaks_at_its_strength_in_a_pull_and_in_a_mohr_coulomb_shear(pair, case):
+    got = pair["jcfpm"][case]
+    assert got["broken"] and got[("tension" if case == "pull" else "shear") + "_breaks"] == 1
     assert got["carried"] == pytest.approx(got["strength"], rel=0.05)
 
 

@@ -2,7 +2,9 @@
 
 Usage: python3 bond_pair.py -> one JSON line (run by tests/test_bonds.py) with, per bond model, per case
 {"carried": the largest load the intact bond carried, "strength": the criterion's prediction,
- "broken": whether it broke}: pull (N), shear (N), bending (N m), twist (N m); then
+ "broken": whether it broke}: pull (N), shear (N; JCFpm: tau_s A + F_n tan(phi), F_n compressive positive), bending (N m),
+twist (N m), and for the moment bond shear under a normal compression of half the tensile strength (N:
+tau_s A, cohesion without friction); then
 "gap": the largest force a bond made across a gap carries at rest, whether it is intact (also when checked
 right after the bonding step), and
 "restitution": the rebound of two spheres whose bond broke, colliding head-on (set 0.5), and the
@@ -21,7 +23,7 @@ from yade.wrapper import (  # noqa: E402
     ForceResetter, FrictMat, InsertionSortCollider, InteractionLoop, NewtonIntegrator,
 )
 
-R, E, RATIO, DENSITY = 1e-3, 1e9, 0.3, 2600.0
+R, E, RATIO, DENSITY, FRICTION_ANGLE = 1e-3, 1e9, 0.3, 2600.0, 0.5
 SIGMA_T, TAU_S = 1e7, 1e7
 RESTITUTION = 0.5
 
@@ -29,8 +31,8 @@ RESTITUTION = 0.5
 def pair(model, gap=0.0):
     """Two bonded spheres of radius R along x, ``gap`` (x R) apart; returns (bonder, id1, id2)."""
     O.reset()
-    contact = O.materials.append(FrictMat(young=E, poisson=0.25, frictionAngle=0.5, density=DENSITY))
-    bonder = bonds.Bonder(model, contact, E, RATIO, 0.5, DENSITY, SIGMA_T, TAU_S, 1.3, bond_radius_ratio=1.0)
+    contact = O.materials.append(FrictMat(young=E, poisson=0.25, frictionAngle=FRICTION_ANGLE, density=DENSITY))
+    bonder = bonds.Bonder(model, contact, E, RATIO, FRICTION_ANGLE, DENSITY, SIGMA_T, TAU_S, 1.3, bond_radius_ratio=1.0)
     mat = bonder.bonding_material()
     a = O.bodies.append(utils.sphere((0, 0, 0), R, material=mat))
     b = O.bodies.append(utils.sphere(((2 + gap) * R, 0, 0), R, material=mat))
@@ -50,16 +52,22 @@ def load(model, case, rate):
     for i in (a, b):
         O.bodies[i].state.blockedDOFs = "xyzXYZ"
     st_a, st_b = O.bodies[a].state, O.bodies[b].state
-    if case == "pull":
-        st_b.vel = (rate, 0, 0)
-    elif case == "shear":
+    inter = O.interactions[a, b]
+    if case == "compressed_shear":  # press to half the tensile strength, then shear at that overlap
+        st_b.vel = (-rate, 0, 0)
+        while inter.phys.normalForce.dot(inter.geom.normal) < 0.5 * SIGMA_T * math.pi * R * R:
+            O.step()
+        st_b.vel = (0, 0, 0)
+        O.step()
+    if case in ("shear", "compressed_shear"):
         st_b.vel = (0, 0, rate)
+    elif case == "pull":
+        st_b.vel = (rate, 0, 0)
     elif case == "bending":
         st_a.angVel, st_b.angVel = (0, -rate, 0), (0, rate, 0)
     else:  # twist
         st_a.angVel, st_b.angVel = (-rate, 0, 0), (rate, 0, 0)
-    inter = O.interactions[a, b]
-    carried = 0.0
+    carried, pressed = 0.0, 0.0
     for _ in range(200000):
         O.step()
         if not bonder.bonds:
@@ -67,11 +75,16 @@ def load(model, case, rate):
         ph = inter.phys
         if not (inter.isReal and bonder.is_bond(ph)):  # broken by the law; the next check unbonds it
             continue
-        value = {"pull": lambda: -ph.normalForce.dot(inter.geom.normal), "shear": lambda: ph.shearForce.norm(),
-                 "bending": lambda: ph.moment_bending.norm(), "twist": lambda: ph.moment_twist.norm()}[case]()
+        pressed = ph.normalForce.dot(inter.geom.normal)  # compression positive
+        value = {"pull": lambda: -pressed, "shear": lambda: ph.shearForce.norm(),
+                 "compressed_shear": lambda: ph.shearForce.norm(), "bending": lambda: ph.moment_bending.norm(),
+                 "twist": lambda: ph.moment_twist.norm()}[case]()
         carried = max(carried, value)
     rb, area, inertia, polar = bonds.bond_section(R, R, 1.0)
-    strength = {"pull": SIGMA_T * area, "shear": TAU_S * area, "bending": SIGMA_T * inertia / rb,
+    # JCFpm's shear strength is Mohr-Coulomb (a sideways shear also pulls a little); an intact moment bond's is
+    # its cohesion alone, pressed or not
+    shear = TAU_S * area + pressed * math.tan(FRICTION_ANGLE) if model == "jcfpm" else TAU_S * area
+    strength = {"pull": SIGMA_T * area, "shear": shear, "compressed_shear": shear, "bending": SIGMA_T * inertia / rb,
                 "twist": TAU_S * polar / rb}[case]
     return {"carried": carried, "strength": strength, "broken": not bonder.bonds,
             "tension_breaks": bonder.tension_breaks, "shear_breaks": bonder.shear_breaks}
@@ -123,7 +136,7 @@ out = {}
 for model in bonds.BOND_MODELS:
     out[model] = {"restitution": restitution(model), "gap": gap_force(model)}
     cases = {"pull": 0.01, "shear": 0.01} if model == "jcfpm" else {"pull": 0.01, "shear": 0.01, "bending": 10.0,
-                                                                    "twist": 10.0}
+                                                                    "twist": 10.0, "compressed_shear": 0.01}
     for case, rate in cases.items():
         out[model][case] = load(model, case, rate)
 print(json.dumps(out))
