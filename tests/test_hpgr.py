@@ -122,6 +122,20 @@ def test_wedge_between_the_rolls():
     assert hm.wedge_half_width(z, 0.375, 0.01) == pytest.approx(0.005 + 0.375 - math.sqrt(0.375 ** 2 - z ** 2))
 
 
+def test_the_batch_standard_error_sees_correlated_samples_the_plain_one_does_not():
+    import scene_kit
+
+    rng = np.random.default_rng(5)
+    white = rng.normal(size=400)
+    naive = white.std(ddof=1) / math.sqrt(len(white))
+    assert 0.5 * naive < scene_kit.batch_standard_error(white) < 2 * naive
+    walk = np.zeros(400)  # AR(1) at 0.99: neighbouring samples nearly equal, as roll torques 2 ms apart
+    for k in range(1, 400):
+        walk[k] = 0.99 * walk[k - 1] + rng.normal()
+    assert scene_kit.batch_standard_error(walk) > 3 * walk.std(ddof=1) / math.sqrt(len(walk))
+    assert math.isnan(scene_kit.batch_standard_error(white[:9]))  # fewer than two samples a batch
+
+
 @pytest.fixture(scope="module")
 def short_run(tmp_path_factory):
     """A short test-fidelity run: the rolls start at 0.03 s, reach speed at 0.08 s, the bed opens the roll."""
@@ -143,6 +157,8 @@ def test_a_short_run_opens_the_floating_roll_and_passes_material(short_run):
                 "peak_pressure_Pa", "plug_flow_mass_flow_kg_s"):
         assert math.isfinite(r[key]), key
     assert r["power_W"] > 0 and r["pressing_force_N"] > 0
+    for key in ("torque_fixed_se_Nm", "torque_floating_se_Nm", "power_se_W"):
+        assert r[key] > 0, key  # each steady mean with its batch standard error
     assert r["ejected_mass_fraction"] < 0.05  # rocks shot out of the nip stay a small share of the feed
     # the bed's force on the floating roll is in the preload's range (330 kN + spring), not absurd
     assert 0.3 * 3.3e5 < r["pressing_force_N"] < 3 * 3.3e5

@@ -481,7 +481,8 @@ def respond(ctx, run):
     rate = float(np.polyfit(tp, passed["passed_mass_kg"][steady], 1)[0])  # full-machine kg/s
     bypass = float(np.polyfit(tp, passed["bypass_mass_kg"][steady], 1)[0])
     force = float(roll["particle_force_N"][steady].mean())  # particle force on the floating roll, full machine (N)
-    t_fix, t_flo = float(roll["torque_fixed_Nm"][steady].mean()), float(roll["torque_floating_Nm"][steady].mean())
+    torque_fixed, torque_floating = roll["torque_fixed_Nm"][steady], roll["torque_floating_Nm"][steady]
+    t_fix, t_flo = float(torque_fixed.mean()), float(torque_floating.mean())
     power = -(t_fix * m.omega + t_flo * -m.omega)  # the motors work against the bed's torques
     phi = float(np.nanmean(run.flake_samples)) if run.flake_samples else float("nan")
     flake_density = phi * p["density_kg_m3"]
@@ -519,6 +520,9 @@ def respond(ctx, run):
         "torque_fixed_Nm": t_fix,
         "torque_floating_Nm": t_flo,
         "power_W": power,
+        "torque_fixed_se_Nm": scene_kit.batch_standard_error(torque_fixed),
+        "torque_floating_se_Nm": scene_kit.batch_standard_error(torque_floating),
+        "power_se_W": scene_kit.batch_standard_error(-(torque_fixed - torque_floating) * m.omega),
         "specific_energy_J_kg": power / rate if rate > 0 else float("nan"),
         "peak_pressure_Pa": float(normal.max()) if len(normal) else float("nan"),
         "peak_pressure_angle_rad": hpgr_machine.peak_angle(angles, normal),

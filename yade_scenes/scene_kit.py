@@ -341,6 +341,20 @@ def steady_samples(t, start_s, p):
     return steady
 
 
+def batch_standard_error(samples, batches=5):
+    """Standard error of the mean of correlated samples (a steady window's): the scatter of the means of
+    ``batches`` contiguous batches over sqrt(batches); nan with fewer than two samples a batch.
+
+    Samples a few steps apart are nearly equal (roll torques: lag-1 correlation ~1), so the plain
+    sd/sqrt(n) would claim far more certainty than the window holds.
+    """
+    x = np.asarray(samples, float)
+    if batches < 2 or len(x) < 2 * batches:
+        return float("nan")
+    means = [chunk.mean() for chunk in np.array_split(x, batches)]
+    return float(np.std(means, ddof=1) / math.sqrt(batches))
+
+
 def cached_pack(key, build):
     """Load a SpherePack cached under a hash of ``key``, or build and cache it.
 
