@@ -88,32 +88,40 @@ def size_effect_table(study: Study, frame: pd.DataFrame) -> pd.DataFrame:
 
 
 def expectation_table(study: Study, frame: pd.DataFrame) -> pd.DataFrame:
-    """Each expectation: the response's mean at every value of the parameter (finished design runs), and
-    whether it moves the expected way at every step (holds), mostly (Spearman's rho of the means beyond
-    +-0.8 the right way) or not."""
+    """Each expectation: the response's mean at every value of the parameter (finished design runs) with its
+    standard error over the runs there (sd/sqrt(n), seeds as replicates), whether it moves the expected way at
+    every step (holds), mostly (Spearman's rho of the means beyond +-0.8 the right way) or not, and how many
+    steps between neighbouring values differ by more than twice the standard error of the difference (a step
+    within that is noise, whichever way it goes)."""
     from scipy.stats import spearmanr
 
     rows = []
     ok = frame[(frame.status == "ok") & ~frame.plan.str.startswith("@")] if len(frame) else frame
     for spec in study.raw["report"]["expectations"]:
         x, response = spec["x"], spec["response"]
-        means = ok.groupby(x)[response].apply(lambda v: float(np.nanmean(v.astype(float)))) if len(ok) else pd.Series()
-        order = spec.get("order") or sorted(means.index)
-        levels = [v for v in order if v in means.index and ("above" not in spec or v >= spec["above"] - 1e-12)]
-        y = np.array([means[v] for v in levels])
+        values = ok.groupby(x)[response].apply(lambda v: v.astype(float).dropna().to_numpy()) if len(ok) else {}
+        order = spec.get("order") or sorted(values.index if len(ok) else [])
+        levels = [v for v in order if len(ok) and v in values.index
+                  and ("above" not in spec or v >= spec["above"] - 1e-12)]
+        y = np.array([values[v].mean() if len(values[v]) else np.nan for v in levels])
+        se = np.array([values[v].std(ddof=1) / np.sqrt(len(values[v])) if len(values[v]) > 1 else np.nan
+                       for v in levels])
         sign = 1 if spec["trend"] == "increasing" else -1
         steps = np.sign(np.diff(y)) * sign
+        resolved = np.abs(np.diff(y)) > 2 * np.sqrt(se[1:] ** 2 + se[:-1] ** 2)  # nan SE: not resolved
         if len(y) < 2 or not np.all(np.isfinite(y)):
             verdict, rho = "not enough runs", float("nan")
         else:
             rho = float(spearmanr(np.arange(len(y)), y)[0]) if len(y) > 2 else float(np.sign(y[1] - y[0]))
             verdict = "holds" if np.all(steps > 0) else "mostly" if sign * rho >= 0.8 - 1e-9 else "does not hold"
         where = f" above {spec['above']:g}" if "above" in spec else ""
+        label = [f"{x}={v:g}" if not isinstance(v, str) else f"{x}={v}" for v in levels]
         rows.append({"expectation": f"{response} {spec['trend']} with {x}{where}", "verdict": verdict,
-                     "Spearman rho": rho, **{f"{x}={v:g}" if not isinstance(v, str) else f"{x}={v}": yi
-                                            for v, yi in zip(levels, y)}})
+                     "Spearman rho": rho,
+                     "steps beyond 2 SE": f"{int(resolved.sum())} of {len(resolved)}" if len(y) > 1 else "-",
+                     **dict(zip(label, y)), **{f"SE {c}": e for c, e in zip(label, se)}})
     table = pd.DataFrame(rows)
-    fixed = ["expectation", "verdict", "Spearman rho"]
+    fixed = ["expectation", "verdict", "Spearman rho", "steps beyond 2 SE"]
     seen = [c for c in table.columns if c not in fixed]  # "x=value" columns, as they first appear
 
     def place(column: str) -> tuple:

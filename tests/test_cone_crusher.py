@@ -94,6 +94,9 @@ def test_a_short_run_feeds_crushes_and_discharges_fragments(short_run):
     for key in ("power_W", "mantle_force_N", "mantle_vertical_force_N", "hydroset_pressure_Pa", "specific_energy_J_kg"):
         assert math.isfinite(r[key]), key
     assert r["power_W"] > 0 and r["mantle_vertical_force_N"] > 0
+    assert r["steady_cycles"] >= 2  # so each steady mean has a standard error from the scatter between cycles
+    for key in ("mass_flow_se_kg_s", "power_se_W", "hydroset_pressure_se_Pa"):
+        assert r[key] > 0, key
     # the test level's softened rock: modulus and bond strength divided alike (the same strain to break)
     params = json.loads((Path(out["run_dir"]) / "params.json").read_text())["params"]
     soft = params["modulus_reduction"]

@@ -129,8 +129,19 @@ def test_expectation_verdicts_from_the_level_means(tmp_path, fault_scenes):
     # means 1.1, 2.0, 1.9, 5.0: up, down, up -> not at every step, but mostly (rho 0.8)
     assert list(table.verdict) == ["mostly", "does not hold"]
     assert table["x=0.5"].iloc[0] == pytest.approx(1.1)
+    # two runs at 0.5 give a standard error (sd 0.141 / sqrt 2 = 0.1); one run gives none, and its steps
+    # cannot be told from noise: none of the three is counted as beyond 2 SE
+    assert table["SE x=0.5"].iloc[0] == pytest.approx(0.1)
+    assert math.isnan(table["SE x=1"].iloc[0])
+    assert list(table["steps beyond 2 SE"]) == ["0 of 3", "0 of 3"]
     monotone = pd.DataFrame([{"plan": "ff", "status": "ok", "x": x, "y": x * x} for x in (0.5, 1.0, 2.0)])
     assert list(expectation_table(study, monotone).verdict) == ["holds", "does not hold"]
+    # two seeds a level, SE 0.1 each: 1.0 -> 1.1 is within 2 SE of the difference (0.28), 1.1 -> 2.0 is not
+    seeds = pd.DataFrame([{"plan": "ff", "status": "ok", "x": x, "y": m + d} for x, m in ((0.5, 1.0), (1.0, 1.1),
+                                                                                     (2.0, 2.0)) for d in (-0.1, 0.1)])
+    table = expectation_table(study, seeds)
+    assert list(table["steps beyond 2 SE"]) == ["1 of 2", "1 of 2"]
+    assert table["SE x=2"].iloc[0] == pytest.approx(0.1)
 
 
 def test_an_expectation_above_a_threshold_judges_only_the_levels_beyond_it(tmp_path, fault_scenes):

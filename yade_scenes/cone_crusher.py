@@ -593,6 +593,10 @@ def respond(ctx, run):
         "product_bonded_fraction": float(masses[np.array([x[3] for x in in_window], bool)].sum() / masses.sum())
         if len(masses) else float("nan"),
         "power_W": power, "specific_energy_J_kg": power / capacity if capacity > 0 else float("nan"),
+        # standard errors from the scatter between the window's eccentric cycles (nan with fewer than two)
+        "mass_flow_se_kg_s": scene_kit.batch_standard_error(m["discharged_mass_kg"][steady], cycles, ts),
+        "power_se_W": scene_kit.batch_standard_error(m["power_W"][steady], cycles),
+        "hydroset_pressure_se_Pa": scene_kit.batch_standard_error(fz, cycles) / area,
         "mantle_force_N": float(np.mean(np.linalg.norm(forces, axis=1))),
         "mantle_vertical_force_N": float(fz.mean()),
         "hydroset_pressure_Pa": float(fz.mean()) / area, "hydroset_pressure_max_Pa": float(fz.max()) / area,

@@ -341,9 +341,10 @@ def steady_samples(t, start_s, p):
     return steady
 
 
-def batch_standard_error(samples, batches=5):
+def batch_standard_error(samples, batches=5, times=None):
     """Standard error of the mean of correlated samples (a steady window's): the scatter of the means of
-    ``batches`` contiguous batches over sqrt(batches); nan with fewer than two samples a batch.
+    ``batches`` contiguous batches over sqrt(batches); with ``times``, of the slope of the samples against
+    them (a rate: a cumulated mass).  nan with fewer than two batches or two samples a batch.
 
     Samples a few steps apart are nearly equal (roll torques: lag-1 correlation ~1), so the plain
     sd/sqrt(n) would claim far more certainty than the window holds.
@@ -351,8 +352,13 @@ def batch_standard_error(samples, batches=5):
     x = np.asarray(samples, float)
     if batches < 2 or len(x) < 2 * batches:
         return float("nan")
-    means = [chunk.mean() for chunk in np.array_split(x, batches)]
-    return float(np.std(means, ddof=1) / math.sqrt(batches))
+    chunks = np.array_split(np.arange(len(x)), batches)
+    if times is None:
+        values = [x[c].mean() for c in chunks]
+    else:
+        t = np.asarray(times, float)
+        values = [np.polyfit(t[c], x[c], 1)[0] for c in chunks]
+    return float(np.std(values, ddof=1) / math.sqrt(batches))
 
 
 def cached_pack(key, build):
