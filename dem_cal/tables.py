@@ -99,10 +99,10 @@ def expectation_table(study: Study, frame: pd.DataFrame) -> pd.DataFrame:
     ok = frame[(frame.status == "ok") & ~frame.plan.str.startswith("@")] if len(frame) else frame
     for spec in study.raw["report"]["expectations"]:
         x, response = spec["x"], spec["response"]
-        values = ok.groupby(x)[response].apply(lambda v: v.astype(float).dropna().to_numpy()) if len(ok) else {}
-        order = spec.get("order") or sorted(values.index if len(ok) else [])
-        levels = [v for v in order if len(ok) and v in values.index
-                  and ("above" not in spec or v >= spec["above"] - 1e-12)]
+        values = (ok.groupby(x)[response].apply(lambda v: v.astype(float).dropna().to_numpy()) if len(ok)
+                  else pd.Series(dtype=object))
+        order = spec.get("order") or sorted(values.index)
+        levels = [v for v in order if v in values.index and ("above" not in spec or v >= spec["above"] - 1e-12)]
         y = np.array([values[v].mean() if len(values[v]) else np.nan for v in levels])
         se = np.array([values[v].std(ddof=1) / np.sqrt(len(values[v])) if len(values[v]) > 1 else np.nan
                        for v in levels])

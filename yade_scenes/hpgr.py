@@ -483,7 +483,9 @@ def respond(ctx, run):
     force = float(roll["particle_force_N"][steady].mean())  # particle force on the floating roll, full machine (N)
     torque_fixed, torque_floating = roll["torque_fixed_Nm"][steady], roll["torque_floating_Nm"][steady]
     t_fix, t_flo = float(torque_fixed.mean()), float(torque_floating.mean())
-    power = -(t_fix * m.omega + t_flo * -m.omega)  # the motors work against the bed's torques
+    # the motors work against the bed's torques: -(T_fixed omega + T_floating (-omega)), sample by sample
+    power_samples = -(torque_fixed - torque_floating) * m.omega
+    power = float(power_samples.mean())
     phi = float(np.nanmean(run.flake_samples)) if run.flake_samples else float("nan")
     flake_density = phi * p["density_kg_m3"]
     plug = hpgr_machine.plug_flow_mass_flow(flake_density, gap_mean, m.b, m.u)
@@ -522,7 +524,7 @@ def respond(ctx, run):
         "power_W": power,
         "torque_fixed_se_Nm": scene_kit.batch_standard_error(torque_fixed),
         "torque_floating_se_Nm": scene_kit.batch_standard_error(torque_floating),
-        "power_se_W": scene_kit.batch_standard_error(-(torque_fixed - torque_floating) * m.omega),
+        "power_se_W": scene_kit.batch_standard_error(power_samples),
         "specific_energy_J_kg": power / rate if rate > 0 else float("nan"),
         "peak_pressure_Pa": float(normal.max()) if len(normal) else float("nan"),
         "peak_pressure_angle_rad": hpgr_machine.peak_angle(angles, normal),
