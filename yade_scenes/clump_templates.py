@@ -1,4 +1,4 @@
-"""Multisphere rock templates fitted to closed STL surfaces (pure numpy).
+"""Multisphere rock templates fitted to closed STL surfaces (numpy, scipy's k-d tree).
 
 A clump template is a list of (relative position, relative radius) of member
 spheres, scaled so that the union of the spheres has the volume of a sphere
@@ -24,6 +24,7 @@ import os
 import struct
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 
 def read_stl(path):
@@ -72,7 +73,7 @@ def winding_number(points, triangles, chunk=2048):
     for s in range(0, len(points), chunk):
         p = points[s:s + chunk, None, :]
         a, b, c = (triangles[None, :, k, :] - p for k in range(3))
-        la, lb, lc = (np.linalg.norm(x, axis=2) for x in (a, b, c))
+        la, lb, lc = (np.sqrt(np.einsum("pti,pti->pt", x, x)) for x in (a, b, c))
         det = np.einsum("pti,pti->pt", a, np.cross(b, c))
         den = (la * lb * lc + np.einsum("pti,pti->pt", a, b) * lc + np.einsum("pti,pti->pt", b, c) * la
                + np.einsum("pti,pti->pt", c, a) * lb)
@@ -146,7 +147,7 @@ def fit_template(triangles, n_spheres, seed=0):
     if len(interior) < 4 * n_spheres:
         raise ValueError("the STL surface is too thin or open to place %d spheres inside" % n_spheres)
     surface = surface_samples(tri, n=6000, seed=seed)
-    depth = np.array([np.sqrt(((surface - p) ** 2).sum(axis=1).min()) for p in interior])
+    depth = cKDTree(surface).query(interior)[0]
     centres, radii = greedy_cover(interior, depth, n_spheres, seed)
     centres, radii = zip(*(deepen(c, surface, h) for c in centres))
     centres, radii = np.asarray(centres), np.asarray(radii)
