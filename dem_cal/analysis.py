@@ -16,17 +16,14 @@ from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
-from sklearn.exceptions import ConvergenceWarning
-from sklearn.gaussian_process import GaussianProcessRegressor
-from sklearn.gaussian_process.kernels import RBF, ConstantKernel, WhiteKernel
-from sklearn.model_selection import KFold, LeaveOneOut, cross_val_predict
 from scipy import stats
+from sklearn.exceptions import ConvergenceWarning
 
 from doe.screening import interaction_effects, lenth, main_effects
 from dem_cal.errors import StageOrderError
 from dem_cal.results import results_frame
 from dem_cal.study import Study, is_screening
-from surrogates import PolynomialSurface, pure_error, sobol_indices, standard_terms
+from surrogates import PolynomialSurface, kriging, quality, standard_terms
 
 WALL_TIME = "wall_time_s"
 MIN_ANOVA_DOF = 3  # below this, t-tests have too little power: Lenth's method instead
@@ -164,7 +161,7 @@ def build_surrogate(study: Study, frame: pd.DataFrame, response: str, condition:
     X = rows[coded_columns(study, factors)].to_numpy(float)
     y = rows[response].to_numpy(float)
     if study.surrogate["kind"] == "kriging":
-        model = _kriging(len(factors)).fit(X, y)
+        model = kriging(len(factors)).fit(X, y)
         return Surrogate(response, condition, factors, model, X, y)
     # fewer runs than terms: step down quadratic -> interaction -> linear
     ladder = ["quadratic", "interaction", "linear"]
@@ -179,60 +176,6 @@ def build_surrogate(study: Study, frame: pd.DataFrame, response: str, condition:
             best = max(fits, key=lambda m: np.nan_to_num(m.q2_natural_, nan=-np.inf))  # ties: untransformed
             return Surrogate(response, condition, factors, best, X, y)
     raise AssertionError("the ladder ends with 'linear'")
-
-
-def _kriging(k: int) -> GaussianProcessRegressor:
-    kernel = ConstantKernel(1.0) * RBF(length_scale=np.ones(k), length_scale_bounds=(1e-2, 1e2)) + WhiteKernel(1e-3)
-    return GaussianProcessRegressor(kernel=kernel, normalize_y=True, n_restarts_optimizer=3, random_state=0)
-
-
-def _q2(y: np.ndarray, y_cv: np.ndarray) -> float:
-    sst = float(((y - y.mean()) ** 2).sum())
-    return 1 - float(((y - y_cv) ** 2).sum()) / sst if sst > 0 else float("nan")
-
-
-def lack_of_fit(X: np.ndarray, y: np.ndarray, fitted: np.ndarray, n_params: int) -> dict | None:
-    """F test of lack of fit against pure error from replicated points (None without replicates)."""
-    ss_pe, df_pe = pure_error(X, y)
-    df_lof = len({tuple(row) for row in np.round(X, 9)}) - n_params
-    if df_pe <= 0 or df_lof <= 0 or ss_pe <= 0:
-        return None
-    ss_lof = float(((y - fitted) ** 2).sum()) - ss_pe
-    f = (ss_lof / df_lof) / (ss_pe / df_pe)
-    return {"F": f, "df_lof": df_lof, "df_pe": df_pe, "p_value": float(stats.f.sf(f, df_lof, df_pe))}
-
-
-def quality(s: Surrogate, folds: int) -> dict:
-    """R^2, adjusted R^2, Q^2 (PRESS), RMSE, k-fold CV RMSE, lack of fit, and Kriging's LOO Q^2 beside it."""
-    n = len(s.y)
-    out: dict = {"runs": n, "factors": s.factors}
-    if isinstance(s.model, PolynomialSurface):
-        m = s.model
-        scale = np.log if m.response_transform == "log" else np.asarray  # the scale the model was fitted on
-        # r2, adj_r2, rmse, coefficients: of the fit on its own scale; q2: on the response's scale, the gate's
-        out.update({"terms": m.term_names_, "coef": m.coef_.tolist(), "stderr": m.stderr_.tolist(),
-                    "p_values": m.p_values_.tolist(), "r2": m.r2_, "adj_r2": m.adj_r2_, "q2": m.q2_natural_,
-                    "transform": m.response_transform or "none", "rmse": m.rmse_,
-                    "pure_error_sigma": m.pure_error_sigma_, "pure_error_dof": m.pure_error_dof_,
-                    "lack_of_fit": lack_of_fit(s.X, scale(s.y), scale(m.predict(s.X)), len(m.terms_))})
-        k = min(folds, n)
-        if n - n // k > len(m.terms_):
-            cv = cross_val_predict(PolynomialSurface(m.terms_as_strings(), factor_names=s.factors,
-                                                     response_transform=m.response_transform), s.X, s.y,
-                                   cv=KFold(k, shuffle=True, random_state=0))
-            out["cv_rmse"] = float(np.sqrt(np.mean((cv - s.y) ** 2)))
-        loo = m.loo_prediction_
-    else:
-        loo = cross_val_predict(_kriging(len(s.factors)), s.X, s.y, cv=LeaveOneOut())
-        out.update({"q2": _q2(s.y, loo), "r2": float(s.model.score(s.X, s.y))})
-    out["loo_prediction"] = loo.tolist()
-    out["observed"] = s.y.tolist()
-    out["fitted"] = s.model.predict(s.X).tolist()
-    if isinstance(s.model, PolynomialSurface) and n >= 4:
-        gp_loo = cross_val_predict(_kriging(len(s.factors)), s.X, s.y, cv=LeaveOneOut())
-        out["kriging_q2"] = _q2(s.y, gp_loo)
-    out["sobol"] = sobol_indices(s.model.predict, s.factors, n=512)
-    return out
 
 
 def fit(study: Study) -> dict:
@@ -261,7 +204,7 @@ def _fit(study: Study) -> dict:
                 continue
             s = build_surrogate(study, frame, response, condition, screen_result)
             models[f"{response}@{condition}"] = {"response": response, "condition": condition,
-                                                 **quality(s, study.surrogate["folds"])}
+                                                 **quality(s.model, s.X, s.y, s.factors, study.surrogate["folds"])}
     out = {"kind": study.surrogate["kind"], "models": models, "skipped": skipped,
            "q2_threshold": study.surrogate["q2_threshold"]}
     with study.store() as store:

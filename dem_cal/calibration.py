@@ -11,10 +11,7 @@ real YADE at the picked points (with replicates) and checks pragmatic congruence
 from __future__ import annotations
 
 import warnings
-from typing import Callable
-
 import numpy as np
-from scipy import stats
 from scipy.stats import qmc
 from sklearn.exceptions import ConvergenceWarning
 
@@ -23,11 +20,10 @@ from dem_cal.analysis import VALIDATE_PLAN, WALL_TIME, build_surrogate, finished
 from dem_cal.errors import QualityGateError, StageOrderError
 from dem_cal.planning import design_seed, natural_values, run_spec
 from dem_cal.study import Study
-from surrogates import PolynomialSurface
-from optim import congruent, l2_error, normalised_error, pareto_mask, tolerance
+from optim import congruent, l2_error, pareto_mask, tolerance
+from optim.objectives import Limit, Objectives, SecondObjective, Target
 from optim.pareto import knee_index, nsga2, utopia_index, weighted_sweep
 
-PENALTY = 1e3
 MATERIAL_PICK = "material"  # the one point a study without factors verifies: its material card's rock
 MIN_SPACING = 0.1  # coded distance (max norm) between the points of one sequential batch
 
@@ -53,107 +49,51 @@ def _target_pairs(study: Study, holdout: bool = False) -> list[tuple]:
             for c in ([t.condition] if t.condition else names) if c in names and study.measures(c, t.response)]
 
 
-class Objectives:
-    """The calibration objectives of a study as a function of coded factor values."""
-
-    def __init__(self, study: Study):
-        self.study = study
-        frame = finished_runs(study)
-        with study.store() as store:
-            screen_result = store.analysis("screen")
-            fitted = store.analysis("fit")
-        if fitted is None:
-            raise StageOrderError(f"{study.path}: `dem-cal fit` first.")
-        self.pairs = _target_pairs(study)
-        self.models = {}
-        needed = {(t.response, c) for t, c in self.pairs}
-        cal = study.calibration
-        if cal["second_objective"]:
-            second = cal["second_objective"]["response"]
-            needed |= {(r, c) for r in (WALL_TIME, second) for c in [p[1] for p in self.pairs]}
-        needed |= {(c["response"], cond) for c in cal["constraints"] for cond in [p[1] for p in self.pairs]
-                   if study.measures(cond, c["response"])}
-        threshold = study.surrogate["q2_threshold"]
-        for response, condition in sorted(needed):
-            q2 = fitted["models"][f"{response}@{condition}"]["q2"]
-            is_target = any(t.response == response and c == condition for t, c in self.pairs)
-            if is_target and not (q2 >= threshold):
-                raise QualityGateError(
-                    f"{study.path}: the surrogate of {response!r} at condition {condition!r} has Q^2 = {q2:.3f}, "
-                    f"below the study's threshold {threshold}. Augment the design around the region of interest "
-                    f"(an 'augment_ccd' plan, more centre replicates, or a narrower factor range) and fit again.")
-            with warnings.catch_warnings():  # Kriging hyper-parameters at their bounds: Q^2 judged them at fit
-                warnings.simplefilter("ignore", ConvergenceWarning)
-                self.models[(response, condition)] = build_surrogate(study, frame, response, condition,
-                                                                     screen_result)
-        self.factors = [f.name for f in study.factors if any(f.name in s.factors for s in self.models.values())]
-        self.y_bar = np.array([np.mean(t.values_si) for t, _ in self.pairs])
-        self.labels = [f"eps[{t.response}@{c}]" for t, c in self.pairs]
+def objectives(study: Study) -> Objectives:
+    """The calibration problem of a study: its calibrated targets (each at every condition it applies to),
+    constraints and second objective on the fitted surrogates; refused when a target's surrogate fails the
+    Q^2 gate."""
+    frame = finished_runs(study)
+    with study.store() as store:
+        screen_result = store.analysis("screen")
+        fitted = store.analysis("fit")
+    if fitted is None:
+        raise StageOrderError(f"{study.path}: `dem-cal fit` first.")
+    pairs = _target_pairs(study)
+    conditions = [c for _, c in pairs]
+    cal = study.calibration
+    needed = {(t.response, c) for t, c in pairs}
+    second = None
+    if cal["second_objective"]:
+        response = cal["second_objective"]["response"]
+        needed |= {(r, c) for r in (WALL_TIME, response) for c in conditions}
         walls = frame[WALL_TIME].astype(float)
-        self.wall_scale = float(walls.max()) if len(walls) else 1.0
-
-    def predict(self, response: str, condition: str, X: np.ndarray) -> np.ndarray:
-        s = self.models[(response, condition)]
-        cols = [self.factors.index(f) for f in s.factors]
-        return s.model.predict(np.asarray(X)[:, cols])
-
-    def congruence_probability(self, X: np.ndarray, replicates: int) -> tuple[np.ndarray, np.ndarray]:
-        """P(every calibrated target's verified mean lands within its Delta) at each row of X, and the
-        probability per target (columns in the order of ``labels``), targets taken as independent.
-
-        The mean of ``replicates`` verification runs is predicted with the surrogate's uncertainty plus the
-        runs' own scatter: a polynomial's t variable from its residual sigma (which holds the seed scatter),
-        on the scale it was fitted on (ln y for a log fit); a Gaussian process's normal one, nugget included."""
-        per = []
-        for t, c in self.pairs:
-            ref, delta = float(np.mean(t.values_si)), target_delta(t)
-            s = self.models[(t.response, c)]
-            Xs = np.asarray(X)[:, [self.factors.index(f) for f in s.factors]]
-            if isinstance(s.model, PolynomialSurface):
-                per.append(s.model.probability_within(Xs, ref - delta, ref + delta, replicates))
-                continue
-            mean, sd = s.model.predict(Xs, return_std=True)
-            with np.errstate(divide="ignore", invalid="ignore"):
-                p = stats.norm.cdf((ref + delta - mean) / sd) - stats.norm.cdf((ref - delta - mean) / sd)
-            per.append(np.where(sd > 0, p, (np.abs(mean - ref) <= delta).astype(float)))
-        per = np.column_stack(per)
-        return np.prod(per, axis=1), per
-
-    def predictions(self, x: np.ndarray) -> np.ndarray:
-        """The calibrated targets' predictions at one coded point (for finite differences)."""
-        return np.array([self.predict(t.response, c, x[None, :])[0] for t, c in self.pairs])
-
-    def eps(self, X: np.ndarray) -> np.ndarray:
-        y_hat = np.column_stack([self.predict(t.response, c, X) for t, c in self.pairs])
-        return normalised_error(y_hat, self.y_bar)
-
-    def penalty(self, X: np.ndarray) -> np.ndarray:
-        total = np.zeros(len(X))
-        for con in self.study.calibration["constraints"]:
-            for c in [c for _, c in self.pairs if self.study.measures(c, con["response"])]:
-                excess = self.predict(con["response"], c, X) - con["max"]
-                total += PENALTY * np.clip(excess / max(abs(con["max"]), 1e-12), 0, None)
-        return total
-
-    def f2(self, X: np.ndarray, w2: float) -> np.ndarray:
-        c = self.pairs[0][1]
-        wall = self.predict(WALL_TIME, c, X) / self.wall_scale
-        return w2 * wall + (1 - w2) * self.predict(self.study.calibration["second_objective"]["response"], c, X)
-
-    def problems(self) -> dict[str, Callable[[np.ndarray], np.ndarray]]:
-        """Named objective vectors: (f1, f2) per w2 when a second objective is asked, else the eps_j."""
-        second = self.study.calibration["second_objective"]
-        if second:
-            return {f"f1_f2_w2={w2:g}": (lambda X, w2=w2: np.column_stack(
-                [l2_error(self.eps(X)) + self.penalty(X), self.f2(X, w2) + self.penalty(X)])) for w2 in second["w2"]}
-        if len(self.pairs) == 1:
-            return {"f1": lambda X: l2_error(self.eps(X))[:, None] + self.penalty(X)[:, None]}
-        return {"eps": lambda X: self.eps(X) + self.penalty(X)[:, None]}
+        second = SecondObjective(f"{WALL_TIME}@{conditions[0]}", f"{response}@{conditions[0]}",
+                                 float(walls.max()) if len(walls) else 1.0, tuple(cal["second_objective"]["w2"]))
+    limits = [Limit(f"{con['response']}@{c}", con["max"]) for con in cal["constraints"] for c in conditions
+              if study.measures(c, con["response"])]
+    needed |= {(con["response"], c) for con in cal["constraints"] for c in conditions
+               if study.measures(c, con["response"])}
+    threshold = study.surrogate["q2_threshold"]
+    models = {}
+    for response, condition in sorted(needed):
+        q2 = fitted["models"][f"{response}@{condition}"]["q2"]
+        if (response, condition) in {(t.response, c) for t, c in pairs} and not (q2 >= threshold):
+            raise QualityGateError(
+                f"{study.path}: the surrogate of {response!r} at condition {condition!r} has Q^2 = {q2:.3f}, "
+                f"below the study's threshold {threshold}. Augment the design around the region of interest "
+                f"(an 'augment_ccd' plan, more centre replicates, or a narrower factor range) and fit again.")
+        with warnings.catch_warnings():  # Kriging hyper-parameters at their bounds: Q^2 judged them at fit
+            warnings.simplefilter("ignore", ConvergenceWarning)
+            models[f"{response}@{condition}"] = build_surrogate(study, frame, response, condition, screen_result)
+    factors = [f.name for f in study.factors if any(f.name in s.factors for s in models.values())]
+    targets = [Target(f"{t.response}@{c}", float(np.mean(t.values_si)), target_delta(t)) for t, c in pairs]
+    return Objectives(factors, models, targets, limits, second)
 
 
 def calibrate(study: Study) -> dict:
     """Pareto sets of the calibration objectives and the picked points; stored as ``calibrate``."""
-    obj = Objectives(study)
+    obj = objectives(study)
     k = len(obj.factors)
     lower, upper = -np.ones(k), np.ones(k)
     cal = study.calibration
@@ -193,16 +133,15 @@ def calibrate(study: Study) -> dict:
         e = obj.eps(x[None, :])[0]
         chance, per_target = obj.congruence_probability(x[None, :], replicates)
         picked[name] = {"probability": float(chance[0]),
-                        "probability_per_target": {f"{t.response}@{c}": float(p) for (t, c), p in
-                                                   zip(obj.pairs, per_target[0])},"coded": dict(zip([g.name for g in study.factors], full[0].tolist())),
+                        "probability_per_target": {t.key: float(p) for t, p in zip(obj.targets, per_target[0])},
+                        "coded": dict(zip([g.name for g in study.factors], full[0].tolist())),
                         "natural": natural_values(study, full)[0], "eps": dict(zip(obj.labels, e.tolist())),
                         "f1": float(l2_error(e)),
                         "objectives": {n: F(x[None, :])[0].tolist() for n, F in problems.items()},
-                        "predicted": {f"{t.response}@{c}": float(obj.predict(t.response, c, x[None, :])[0])
-                                      for t, c in obj.pairs}}
+                        "predicted": {t.key: float(obj.predict(t.key, x[None, :])[0]) for t in obj.targets}}
     ident = identifiability(study, obj, picks["max_probability"])
     out = {"factors": obj.factors, "labels": obj.labels, "fronts": fronts, "picks": picked,
-           "targets": {f"{t.response}@{c}": float(np.mean(t.values_si)) for t, c in obj.pairs},
+           "targets": {t.key: t.value for t in obj.targets},
            "identifiability": ident, "map": congruence_map(study, obj, picks, ident)}
     with study.store() as store:
         store.save_analysis("calibrate", out)
@@ -243,11 +182,10 @@ def congruence_map(study: Study, obj: Objectives, picks: dict[str, np.ndarray], 
         column[:, j] = grid
         values[name] = [row[name] for row in natural(column)]
     targets, inside = {}, np.ones(shape, bool)
-    for t, c in obj.pairs:
-        y = obj.predict(t.response, c, X).reshape(shape)
-        ref, delta = float(np.mean(t.values_si)), target_delta(t)
-        inside &= np.abs(y - ref) <= delta
-        targets[f"{t.response}@{c}"] = {"y_ref": ref, "delta": delta, "predicted": y.tolist()}
+    for t in obj.targets:
+        y = obj.predict(t.key, X).reshape(shape)
+        inside &= np.abs(y - t.value) <= t.delta
+        targets[t.key] = {"y_ref": t.value, "delta": t.delta, "predicted": y.tolist()}
     return {"factors": along, "values": values, "log": {f.name: f.log for f in study.factors if f.name in along},
             "at": natural(picks["max_probability"][None, :])[0], "targets": targets, "congruent": inside.tolist(),
             "picks": {k: [natural(x[None, :])[0][n] for n in along] for k, x in picks.items()}}
@@ -288,8 +226,8 @@ def identifiability(study: Study, obj: Objectives, pick: np.ndarray) -> dict:
     (coded), its singular values, rank and condition number.  ``words`` says it for the CLI and the report.
     """
     box = sobol_box(len(obj.factors), 4 * PROBABILITY_SAMPLE, 7)
-    deltas = np.array([target_delta(t) for t, _ in obj.pairs])
-    y_hat = np.column_stack([obj.predict(t.response, c, box) for t, c in obj.pairs])
+    deltas = obj.deltas
+    y_hat = np.column_stack([obj.predict(t.key, box) for t in obj.targets])
     inside = np.all(np.abs(y_hat - obj.y_bar) <= deltas, axis=1)
     free = [f.name for f in study.factors if f.name not in obj.factors]  # no surrogate uses them
     span = {}
@@ -391,7 +329,7 @@ def sequential_validate(study: Study, budget: int, on_event=None) -> dict:
                 + len(result["congruent"]) * len(study.conditions) * replicates)
         if used + cost > budget:
             break
-        obj = Objectives(study)
+        obj = objectives(study)
         coded_rows = probable_points(obj, batch_size, replicates, seed=round_ + 1)
         points = []
         for row in coded_rows:

@@ -22,7 +22,7 @@ from scipy.stats import qmc
 
 from optim.congruence import pareto_mask
 
-Objectives = Callable[[np.ndarray], np.ndarray]
+ObjectiveVector = Callable[[np.ndarray], np.ndarray]  # coded points (rows) -> objective values (rows)
 
 
 @dataclass
@@ -60,7 +60,7 @@ def simplex_weights(m: int, n: int, seed: int = 0) -> np.ndarray:
 _STEP = math.sqrt(np.finfo(float).eps)  # scipy's forward-difference step (relative)
 
 
-def _weighted_with_gradient(F: Objectives, w: np.ndarray, lower: np.ndarray, upper: np.ndarray):
+def _weighted_with_gradient(F: ObjectiveVector, w: np.ndarray, lower: np.ndarray, upper: np.ndarray):
     """x -> (w.F(x), its forward-difference gradient) from one call of F on x and its k steps.
 
     The steps are scipy's own for L-BFGS-B (sqrt(eps) max(1, |x|), turned back inside the bounds), so the
@@ -78,7 +78,7 @@ def _weighted_with_gradient(F: Objectives, w: np.ndarray, lower: np.ndarray, upp
 
 
 
-def weighted_sweep(F: Objectives, lower: np.ndarray, upper: np.ndarray, n_weights: int = 21,
+def weighted_sweep(F: ObjectiveVector, lower: np.ndarray, upper: np.ndarray, n_weights: int = 21,
                    starts: int = 4, seed: int = 0) -> Front:
     """Minimise w.F(x) for each weight vector; the optima form the attainable set."""
     lower, upper = np.asarray(lower, float), np.asarray(upper, float)
@@ -100,7 +100,7 @@ def weighted_sweep(F: Objectives, lower: np.ndarray, upper: np.ndarray, n_weight
 
 
 class _Problem(Problem):
-    def __init__(self, F: Objectives, lower: np.ndarray, upper: np.ndarray, m: int):
+    def __init__(self, F: ObjectiveVector, lower: np.ndarray, upper: np.ndarray, m: int):
         super().__init__(n_var=len(lower), n_obj=m, xl=lower, xu=upper)
         self._F = F
 
@@ -108,7 +108,7 @@ class _Problem(Problem):
         out["F"] = self._F(x)
 
 
-def nsga2(F: Objectives, lower: np.ndarray, upper: np.ndarray, pop_size: int = 40, generations: int = 60,
+def nsga2(F: ObjectiveVector, lower: np.ndarray, upper: np.ndarray, pop_size: int = 40, generations: int = 60,
           seed: int = 0) -> Front:
     """pymoo's NSGA-II (Deb et al. 2002) on the same objectives; returns its final non-dominated set."""
     lower, upper = np.asarray(lower, float), np.asarray(upper, float)

@@ -72,15 +72,15 @@ def test_the_robust_pick_is_the_most_likely_to_verify_and_says_how_likely(tmp_pa
     assert set(picks) >= {"max_probability", "min_f1"}
     from scipy import stats
 
-    from dem_cal.calibration import Objectives
+    from dem_cal.calibration import objectives
 
     frame_x = np.linspace(-1, 1, 5).repeat(3)  # the design in coded units, three seeds a point
-    obj = Objectives(st)
-    s = obj.models[("y", "c0")].model
+    surrogate = objectives(st).models["y@c0"]
+    s = surrogate.model
     A = np.column_stack([np.ones_like(frame_x), frame_x, frame_x ** 2])
-    resid = obj.models[("y", "c0")].y - s.predict(obj.models[("y", "c0")].X)
+    resid = surrogate.y - s.predict(surrogate.X)
     sigma = np.sqrt(resid @ resid / (len(resid) - 3))
-    runs = obj.models[("y", "c0")].y.reshape(5, 3)  # the runs in design order, three seeds a point
+    runs = surrogate.y.reshape(5, 3)  # the runs in design order, three seeds a point
     scatter = ((runs - runs.mean(axis=1, keepdims=True)) ** 2).sum() / (15 - 5)
     for p in picks.values():
         x = p["coded"]["x"]
@@ -263,7 +263,7 @@ def test_a_response_calibrated_at_two_conditions_is_reported_per_condition(tmp_p
 def test_the_second_objective_weighs_the_response_the_study_names(tmp_path, fault_scenes):
     """f2 = w2 * wall time / max + (1 - w2) * the named response: with w2 = 0 it is that response's surrogate
     itself (here y, the fault scene's only response); a response the study does not measure is refused."""
-    from dem_cal.calibration import Objectives
+    from dem_cal.calibration import objectives
     from dem_cal.errors import StudyError
 
     data = {"name": "f2", "scene": "faulty", "factors": [{"name": "x", "low": 0.0, "high": 2.0, "unit": "m"}],
@@ -275,9 +275,9 @@ def test_the_second_objective_weighs_the_response_the_study_names(tmp_path, faul
     st = load_study(write_study(tmp_path, data))
     run(st)
     fit(st)
-    obj = Objectives(st)
+    obj = objectives(st)
     X = np.linspace(-1, 1, 7)[:, None]
-    assert obj.f2(X, 0.0) == pytest.approx(obj.predict("y", obj.pairs[0][1], X))
+    assert obj.f2(X, 0.0) == pytest.approx(obj.predict("y@c0", X))
     assert list(calibrate(st)["fronts"]) == ["f1_f2_w2=0"]
     data["calibration"]["second_objective"]["response"] = "broken_bond_fraction"
     with pytest.raises(StudyError, match=r"second_objective.response.*'broken_bond_fraction'"):
