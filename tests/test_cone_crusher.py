@@ -113,6 +113,13 @@ def test_a_short_run_feeds_crushes_and_discharges_fragments(short_run):
     steady = pieces[pieces.time_s >= r["steady_window_start_s"] - 1e-12]
     for q, key in ((0.5, "product_p50_m"), (0.8, "product_p80_m")):
         assert cc.mass_percentile(steady.size_m, steady.mass_kg, q) == pytest.approx(r[key], rel=1e-9)
+    # the pieces weigh what was discharged; every kilogram fed is in the machine, discharged or counted lost
+    share = out["diagnostics"]["sector_share"]
+    assert pieces.mass_kg.sum() == pytest.approx(machine.discharged_mass_kg.iloc[-1] * share, rel=1e-9)
+    assert abs(r["mass_balance_error"]) < 0.01
+    psd = series[series.series == "product_psd"]  # the steady window's product, finest sieve first
+    assert psd.sieve_m.is_monotonic_increasing and psd.passing.is_monotonic_increasing
+    assert psd.passing.iloc[-1] == pytest.approx(1.0)
     # the final particles carry the size of their piece (what the report colours the crusher section by):
     # never below the sphere's own diameter nor above the largest feed rock; one size per clump or fragment
     particles = series[series.series == "particles"]

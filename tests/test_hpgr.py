@@ -160,6 +160,7 @@ def test_a_short_run_opens_the_floating_roll_and_passes_material(short_run):
     for key in ("torque_fixed_se_Nm", "torque_floating_se_Nm", "power_se_W"):
         assert r[key] > 0, key  # each steady mean with its batch standard error
     assert r["ejected_mass_fraction"] < 0.05  # rocks shot out of the nip stay a small share of the feed
+    assert abs(r["mass_balance_error"]) < 0.01  # every kilogram fed is in the machine or went through
     # the bed's force on the floating roll is in the preload's range (330 kN + spring), not absurd
     assert 0.3 * 3.3e5 < r["pressing_force_N"] < 3 * 3.3e5
     series = pd.read_csv(f"{out['run_dir']}/series.csv")

@@ -615,6 +615,8 @@ def respond(ctx, run):
         "max_spheres": float(run.max_spheres),
         "discharged_pieces": float(len(run.product)),
         "lost_mass_fraction": run.lost_mass / feed.fed_mass if feed.fed_mass else 0.0,
+        "mass_balance_error": rock_feed.mass_balance_error(feed.fed_mass, feed.mass_in_scene(),
+                                                           run.discharged_mass + run.lost_mass),
     }
     ctx.add_series("machine", list(MACHINE_COLUMNS), np.array(run.machine).tolist())
     sieves = np.geomspace(max(p["sphere_radius_m"], 1e-4), 2 * p["size_m"] * (1 + p["size_spread"]), 12)

@@ -537,6 +537,10 @@ def respond(ctx, run):
         "simulated_time_s": float(O.time),
         "ejected_rocks": float(len(run.ejected)),
         "ejected_mass_fraction": run.ejected_mass / feed.fed_mass,
+        # ejected rocks stay in the machine (the lid sends them back); counted rocks below the line are out
+        "mass_balance_error": rock_feed.mass_balance_error(
+            feed.fed_mass, feed.mass_in_scene([k for k in feed.rocks if k not in run.counted]),
+            run.passed_mass + run.bypass_mass),
     }
     return {"responses": responses, "diagnostics": {
         "map_force_floating_N": {"rebuilt_from_map": fmap.total_force_xz(-1).tolist(),

@@ -147,6 +147,15 @@ class Feed:
             speed[k] = max(b.state.vel.norm() for b in bodies)
         return ids, pos, speed
 
+    def mass_in_scene(self, keys=None):
+        """The mass (kg) of the rocks' bodies now in the scene (all rocks, or ``keys``): the clumps' own masses
+        and the meta-particles' spheres, read from YADE, not from the book kept of them."""
+        total = 0.0
+        for key in self.rocks if keys is None else keys:
+            members = self.rocks[key][1] if key in self.meta_bonds else [key]
+            total += sum(self.O.bodies[j].state.mass for j in members)
+        return total
+
     def erase(self, i):
         _, ms = self.rocks.pop(i)
         if i in self.meta_bonds:
@@ -173,3 +182,8 @@ class Feed:
                     c.append((b.state.pos[0], b.state.pos[1], b.state.pos[2]))
                     r.append(b.shape.radius)
         return np.asarray(c).reshape(-1, 3), np.asarray(r)
+
+
+def mass_balance_error(fed_kg, in_machine_kg, left_kg):
+    """(fed - in the machine - what left it) / fed: the share of the feed a machine scene lost track of."""
+    return (fed_kg - in_machine_kg - left_kg) / fed_kg if fed_kg > 0 else float("nan")
