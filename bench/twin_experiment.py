@@ -1,22 +1,31 @@
-"""Twin experiment: can dem-cal recover hidden Brazilian parameters from their own responses?
+"""Twin experiments on the Brazilian scene: how many YADE runs dem-cal needs to a verified congruent point
+when the lab is YADE itself at hidden parameters, and whether it gets the parameters back.
 
-1. pick hidden values of 5 factors inside their bounds and run YADE there: its responses
-   become the "lab" targets;
-2. calibrate from scratch with the method (Plackett-Burman screen and its foldover, 16 runs;
-   face-centred CCD on the active factors; surrogates; weighted sweep + NSGA-II; one
-   verification run);
-3. print the number of YADE runs used, whether the verified point is congruent, and the
-   error of each recovered factor (factors the targets do not depend on cannot be recovered:
-   the screening says which).
+Per case (2, 3 or 5 factors) and design seed: YADE at the hidden point (inside the bounds) over
+``--lab-seeds`` packings gives the targets (their mean, Delta 5 %); a study with the case's design, its
+points spread over ``design_seeds`` packings, verification on ``--replicates`` seeds and sequential rounds
+within the case's run goal goes through ``dem_cal.all_stages``.  Recorded per twin: the YADE runs to the
+end (to the first verified congruent point, when there is one), the verdict, the recovered factors' errors,
+and which factors the identifiability report says the targets pin.  The 2- and 3-factor cases' factors are
+all pinned by their targets; the 5-factor case adds two (stiffness ratio, post-break friction) the targets
+hardly depend on, which the report should name as free.
 
-    .venv/bin/python bench/twin_experiment.py [--fidelity default]
+Results go to bench/results/twin_experiment.json (one record per case, seed and fidelity; a rerun
+replaces its own records) and docs/benchmarks/twin_experiment.md is rendered from it.
+
+    .venv/bin/python bench/twin_experiment.py [--cases 2 3 5] [--design-seeds 1 2 3] [--fidelity default]
 """
 from __future__ import annotations
 
 import argparse
-import shutil
+import datetime
+import json
+import platform
+import subprocess
 import sys
 import tempfile
+import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -25,86 +34,129 @@ import yaml
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from dem_cal import load_study, plan, run, try_scene  # noqa: E402
-from dem_cal.analysis import fit, screen  # noqa: E402
-from dem_cal.store import Store  # noqa: E402
-from dem_cal.calibration import augment_and_validate, calibrate  # noqa: E402
+from dem_cal import all_stages, load_study, status, try_scene  # noqa: E402
 
-FACTORS = [
-    {"name": "bond_tensile_strength_Pa", "low": 5.0e6, "high": 4.0e7, "unit": "Pa", "log": True},
-    {"name": "bond_shear_strength_Pa", "low": 1.0e7, "high": 8.0e7, "unit": "Pa", "log": True},
-    {"name": "young_modulus_Pa", "low": 1.5e10, "high": 8.0e10, "unit": "Pa", "log": True},
-    {"name": "stiffness_ratio", "low": 0.1, "high": 0.5, "unit": "-"},
-    {"name": "friction_coefficient", "low": 0.37, "high": 0.84, "unit": "-"},
-]
-HIDDEN_CODED = [0.35, -0.2, 0.45, -0.3, 0.1]
-TARGETS = ["tensile_strength_Pa", "apparent_young_modulus_Pa", "broken_bond_fraction"]
+RESULTS = ROOT / "bench" / "results" / "twin_experiment.json"
+PAGE = ROOT / "docs" / "benchmarks" / "twin_experiment.md"
+TOLERANCE = 0.05  # Delta of every target, relative
+BOUNDS = {
+    "young_modulus_Pa": (1.5e10, 8.0e10, True),
+    "bond_tensile_strength_Pa": (5.0e6, 4.0e7, True),
+    "bond_shear_strength_Pa": (1.0e7, 8.0e7, True),
+    "stiffness_ratio": (0.1, 0.5, False),
+    "friction_coefficient": (0.37, 0.84, False),
+}
+HIDDEN_CODED = {"young_modulus_Pa": 0.45, "bond_tensile_strength_Pa": 0.35, "bond_shear_strength_Pa": -0.2,
+                "stiffness_ratio": -0.3, "friction_coefficient": 0.1}
+CCD = {"name": "rsm", "design": "central_composite", "face": "faced", "center": 1}
+CASES = {  # factors, targets, plans, the run goal (issue: <= 12, 20, 30 runs to a verified congruent point)
+    2: (["young_modulus_Pa", "bond_tensile_strength_Pa"], ["tensile_strength_Pa", "apparent_young_modulus_Pa"],
+        [CCD], 12),
+    3: (["young_modulus_Pa", "bond_tensile_strength_Pa", "bond_shear_strength_Pa"],
+        ["tensile_strength_Pa", "apparent_young_modulus_Pa", "broken_bond_fraction"], [CCD], 20),
+    5: (list(BOUNDS), ["tensile_strength_Pa", "apparent_young_modulus_Pa", "broken_bond_fraction"],
+        [{"name": "screen", "design": "definitive_screening"}, {**CCD, "factors_from": "screen"}], 30),
+}
 
 
-def natural(f: dict, c: float) -> float:
-    if f.get("log"):
-        lo, hi = np.log10(f["low"]), np.log10(f["high"])
-        return float(10 ** ((lo + hi) / 2 + c * (hi - lo) / 2))
-    return float((f["low"] + f["high"]) / 2 + c * (f["high"] - f["low"]) / 2)
+def natural(name: str, coded: float) -> float:
+    low, high, log = BOUNDS[name]
+    if log:
+        return float(10 ** (np.log10(low) + (coded + 1) / 2 * (np.log10(high) - np.log10(low))))
+    return float(low + (coded + 1) / 2 * (high - low))
+
+
+def lab_values(hidden: dict, targets: list[str], fidelity: str, seeds: list[int], folder: Path) -> dict:
+    """The twin's lab: YADE at the hidden point over ``seeds`` packings, two runs at a time."""
+    with ThreadPoolExecutor(2) as pool:
+        runs = list(pool.map(lambda seed: try_scene("brazilian", hidden, fidelity, seed, folder / str(seed), 3600),
+                             seeds))
+    bad = [r for r in runs if r["status"] != "ok"]
+    if bad:
+        raise SystemExit(f"the hidden point failed in YADE: {bad[0].get('reason')}")
+    return {t: [r["responses"][t] for r in runs] for t in targets}
+
+
+def twin(case: int, design_seed: int, fidelity: str, lab_seeds: int, replicates: int, folder: Path) -> dict:
+    factors, targets, plans, goal = CASES[case]
+    hidden = {f: natural(f, HIDDEN_CODED[f]) for f in factors}
+    t0 = time.perf_counter()
+    lab = lab_values(hidden, targets, fidelity, [1000 + k for k in range(lab_seeds)], folder / "lab")
+    initial = {2: 9, 3: 15}.get(case)  # the CCD's points; the 5-factor design depends on the screening
+    data = {
+        "name": f"twin{case}_seed{design_seed}", "scene": "brazilian", "fidelity": fidelity,
+        "factors": [{"name": f, "low": BOUNDS[f][0], "high": BOUNDS[f][1], "unit": "Pa" if f.endswith("_Pa") else "-",
+                     "log": BOUNDS[f][2]} for f in factors],
+        "responses": targets, "plans": plans, "seed": 10 * design_seed, "design_seeds": replicates,
+        "executor": {"jobs": 2, "threads_per_job": 1, "timeout_s": 3600, "retries": 0},
+        "surrogate": {"kind": "polynomial", "terms": "quadratic" if case < 5 else "screening",
+                      "selection": "backward", "q2_threshold": 0.3},
+        "calibration": {"verify": ["max_probability"], "replicates": replicates,
+                        "budget": max(0, goal - (initial or goal) - replicates)},
+        "targets": [{"response": t, "value": float(np.mean(v)), "unit": "Pa" if t.endswith("_Pa") else "-",
+                     "tolerance": TOLERANCE} for t, v in lab.items()],
+    }
+    if case == 5:
+        data["screening"] = {"plan": "screen", "level": 0.95, "min_active": 2}
+        data["calibration"]["budget"] = 2 * (2 + replicates)  # two sequential rounds after the screen and CCD
+    path = folder / f"{data['name']}.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    study = load_study(path)
+    out = all_stages(study)
+    val, cal = out["validate"], out["calibrate"]
+    counts = status(study).counts
+    pick = val["points"]["max_probability"]
+    recovered = {f: {"hidden": hidden[f], "recovered": pick["natural"][f],
+                     "error": pick["natural"][f] / hidden[f] - 1} for f in factors}
+    ident = cal["identifiability"]
+    return {"case": case, "design_seed": design_seed, "fidelity": fidelity, "goal_runs": goal,
+            "runs": int(counts.get("ok", 0) + counts.get("failed", 0)), "failed_runs": int(counts.get("failed", 0)),
+            "lab_runs": lab_seeds, "congruent": bool(pick["congruent"]), "rounds": len(val.get("rounds", [])),
+            "lab": {t: {"mean": float(np.mean(v)), "runs": v} for t, v in lab.items()},
+            "verified": {k: {"y_sim_mean": c["y_sim_mean"], "y_ref": c["y_ref"], "eps": c["eps"]}
+                         for k, c in pick["checks"].items()},
+            "recovered": recovered, "pinned": ident["pinned"], "free": ident["free"], "words": ident["words"],
+            "wall_s": time.perf_counter() - t0}
+
+
+def render(data: dict) -> None:
+    """docs/benchmarks/twin_experiment.md from the benchmark's JSON."""
+    lines = ["# Twin experiments (`bench/twin_experiment.py`)", "",
+             "Generated from `bench/results/twin_experiment.json` by the benchmark. The lab is YADE at hidden "
+             "parameters (the mean of its lab runs, Δ 5 % on every target); runs count every YADE run of the "
+             "study (design, screening, sequential rounds, verification), not the lab's.", ""]
+    for rec in sorted(data["twins"], key=lambda r: (r["fidelity"], r["case"], r["design_seed"])):
+        errors = ", ".join(f"{f} {v['error']:+.0%}" for f, v in rec["recovered"].items())
+        lines += [f"- **{rec['case']} factors, design seed {rec['design_seed']}** ({rec['fidelity']}, "
+                  f"{rec['date']}, commit `{rec['commit']}`): {rec['runs']} runs (goal {rec['goal_runs']}), "
+                  f"{rec['rounds']} sequential round(s), {'congruent' if rec['congruent'] else 'NOT congruent'}; "
+                  f"recovered {errors}; pinned: {', '.join(rec['pinned']) or 'none'}; "
+                  f"{rec['wall_s'] / 60:.1f} min"]
+    PAGE.write_text("\n".join(lines) + "\n")
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--cases", type=int, nargs="+", default=[2, 3, 5], choices=sorted(CASES))
+    ap.add_argument("--design-seeds", type=int, nargs="+", default=[1, 2, 3])
     ap.add_argument("--fidelity", default="default")
-    ap.add_argument("--keep", action="store_true")
-    ap.add_argument("--augment-budget", type=int, default=0,
-                    help="YADE runs `validate --augment` may add when the first verification fails")
+    ap.add_argument("--lab-seeds", type=int, default=3, help="packings the hidden point's lab mean is taken over")
+    ap.add_argument("--replicates", type=int, default=2, help="verification seeds (and design packings)")
     args = ap.parse_args()
-    folder = Path(tempfile.mkdtemp(prefix="dem-cal-twin-"))
-    hidden = {f["name"]: natural(f, c) for f, c in zip(FACTORS, HIDDEN_CODED)}
-    lab = try_scene("brazilian", hidden, fidelity=args.fidelity, seed=21, workdir=folder / "hidden")
-    assert lab["status"] == "ok", lab
-    print("hidden:", ", ".join(f"{k}={v:.4g}" for k, v in hidden.items()))
-    print("lab (YADE at hidden):", ", ".join(f"{k}={lab['responses'][k]:.4g}" for k in TARGETS))
-    data = {
-        "name": "twin", "scene": "brazilian", "fidelity": args.fidelity, "factors": FACTORS,
-        "responses": TARGETS + ["peak_force_N"],
-        "plans": [{"name": "screen", "design": "plackett_burman"},
-                  {"name": "fold", "design": "foldover", "base": "screen"},
-                  {"name": "rsm", "design": "central_composite", "factors_from": "screen", "face": "faced",
-                   "center": 1}],
-        "screening": {"plan": "fold"},
-        "seed": 21, "executor": {"jobs": 2, "timeout_s": 1800, "retries": 0},
-        "calibration": {"verify": ["min_f1"], "replicates": 1},
-        "targets": [{"response": r, "value": lab["responses"][r], "tolerance": 0.1} for r in TARGETS],
-    }
-    path = folder / "twin.yaml"
-    path.write_text(yaml.safe_dump(data, sort_keys=False))
-    study = load_study(path)
-    plan(study)
-    run(study)
-    active = screen(study)["active_union"]
-    print("screening: active", active)
-    run(study)
-    fitted = fit(study)
-    for key, m in fitted["models"].items():
-        print(f"  surrogate {key}: Q2 {m['q2']:.3f}")
-    calibrate(study)
-    val = augment_and_validate(study, args.augment_budget)
-    with Store(study.study_dir / "store.sqlite") as store:
-        cal = store.analysis("calibrate")
-    if val.get("augmentation_rounds"):
-        print(f"augmentation: {val['augmentation_rounds']} rounds, {val['augmentation_runs']} runs")
-    runs = sum(len(p.read_text().splitlines()) for p in (study.study_dir / "runs").glob("*/invocations.log"))
-    pick = val["points"]["min_f1"]
-    print(f"YADE runs: {runs} for the calibration + 1 for the hidden point")
-    print(f"verified point congruent (10 %): {pick['congruent']}")
-    for key, c in pick["checks"].items():
-        print(f"  {key}: lab {c['y_ref']:.4g}, YADE {c['y_sim_mean']:.4g} (eps {c['eps']:.3f}), "
-              f"surrogate {c['predicted']:.4g}")
-    print("recovered factors (relative error; * = active in screening):")
-    for f in FACTORS:
-        got = cal["picks"]["min_f1"]["natural"][f["name"]]
-        mark = "*" if f["name"] in active else " "
-        print(f"  {mark} {f['name']:26s} hidden {hidden[f['name']]:.4g}  recovered {got:.4g}  "
-              f"error {abs(got / hidden[f['name']] - 1):.1%}")
-    if not args.keep:
-        shutil.rmtree(folder, ignore_errors=True)
+    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True,
+                            text=True).stdout.strip()
+    data = json.loads(RESULTS.read_text()) if RESULTS.exists() else {"twins": []}
+    for case in args.cases:
+        for seed in args.design_seeds:
+            with tempfile.TemporaryDirectory(prefix="dem-cal-twin-") as tmp:
+                rec = twin(case, seed, args.fidelity, args.lab_seeds, args.replicates, Path(tmp))
+            rec.update(date=datetime.date.today().isoformat(), commit=commit, machine=platform.node())
+            print(json.dumps({k: rec[k] for k in ("case", "design_seed", "runs", "congruent", "pinned")}))
+            data["twins"] = [r for r in data["twins"] if (r["case"], r["design_seed"], r["fidelity"])
+                             != (case, seed, args.fidelity)] + [rec]
+            RESULTS.parent.mkdir(parents=True, exist_ok=True)
+            RESULTS.write_text(json.dumps(data, indent=1) + "\n")
+            render(data)
 
 
 if __name__ == "__main__":
