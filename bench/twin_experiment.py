@@ -126,10 +126,12 @@ def render(data: dict) -> None:
              "parameters (the mean of its lab runs, Δ 5 % on every target); runs count every YADE run of the "
              "study (design, screening, sequential rounds, verification), not the lab's.", ""]
     for rec in sorted(data["twins"], key=lambda r: (r["fidelity"], r["case"], r["design_seed"])):
-        errors = ", ".join(f"{f} {v['error']:+.0%}" for f, v in rec["recovered"].items())
+        errors = ", ".join(f"{f} {v['error']:+.1%}" for f, v in rec["recovered"].items())
+        eps = ", ".join(f"{k} {v['eps']:.3f}" for k, v in rec["verified"].items())
         lines += [f"- **{rec['case']} factors, design seed {rec['design_seed']}** ({rec['fidelity']}, "
                   f"{rec['date']}, commit `{rec['commit']}`): {rec['runs']} runs (goal {rec['goal_runs']}), "
-                  f"{rec['rounds']} sequential round(s), {'congruent' if rec['congruent'] else 'NOT congruent'}; "
+                  f"{rec['rounds']} sequential round(s), {'congruent' if rec['congruent'] else 'NOT congruent'} "
+                  f"(eps of the verified mean: {eps}); "
                   f"recovered {errors}; pinned: {', '.join(rec['pinned']) or 'none'}; "
                   f"{rec['wall_s'] / 60:.1f} min"]
     PAGE.write_text("\n".join(lines) + "\n")
@@ -144,7 +146,7 @@ def main() -> None:
     ap.add_argument("--replicates", type=int, default=2, help="verification seeds (and design packings)")
     args = ap.parse_args()
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True,
-                            text=True).stdout.strip()
+                            text=True).stdout.strip() or "unknown"  # a copy of the tree has no .git
     data = json.loads(RESULTS.read_text()) if RESULTS.exists() else {"twins": []}
     for case in args.cases:
         for seed in args.design_seeds:
