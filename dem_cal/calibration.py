@@ -62,7 +62,10 @@ def objectives(study: Study) -> Objectives:
     pairs = _target_pairs(study)
     conditions = [c for _, c in pairs]
     cal = study.calibration
-    needed = {(t.response, c) for t, c in pairs}
+    calibrated = {(t.response, c) for t, c in pairs}  # the surrogates the Q^2 gate judges
+    constrained = [(con["response"], c, con["max"]) for con in cal["constraints"] for c in conditions
+                   if study.measures(c, con["response"])]
+    needed = calibrated | {(r, c) for r, c, _ in constrained}
     second = None
     if cal["second_objective"]:
         response = cal["second_objective"]["response"]
@@ -70,15 +73,11 @@ def objectives(study: Study) -> Objectives:
         walls = frame[WALL_TIME].astype(float)
         second = SecondObjective(f"{WALL_TIME}@{conditions[0]}", f"{response}@{conditions[0]}",
                                  float(walls.max()) if len(walls) else 1.0, tuple(cal["second_objective"]["w2"]))
-    limits = [Limit(f"{con['response']}@{c}", con["max"]) for con in cal["constraints"] for c in conditions
-              if study.measures(c, con["response"])]
-    needed |= {(con["response"], c) for con in cal["constraints"] for c in conditions
-               if study.measures(c, con["response"])}
     threshold = study.surrogate["q2_threshold"]
     models = {}
     for response, condition in sorted(needed):
         q2 = fitted["models"][f"{response}@{condition}"]["q2"]
-        if (response, condition) in {(t.response, c) for t, c in pairs} and not (q2 >= threshold):
+        if (response, condition) in calibrated and not (q2 >= threshold):
             raise QualityGateError(
                 f"{study.path}: the surrogate of {response!r} at condition {condition!r} has Q^2 = {q2:.3f}, "
                 f"below the study's threshold {threshold}. Augment the design around the region of interest "
@@ -88,6 +87,7 @@ def objectives(study: Study) -> Objectives:
             models[f"{response}@{condition}"] = build_surrogate(study, frame, response, condition, screen_result)
     factors = [f.name for f in study.factors if any(f.name in s.factors for s in models.values())]
     targets = [Target(f"{t.response}@{c}", float(np.mean(t.values_si)), target_delta(t)) for t, c in pairs]
+    limits = [Limit(f"{r}@{c}", maximum) for r, c, maximum in constrained]
     return Objectives(factors, models, targets, limits, second)
 
 
