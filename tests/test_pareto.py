@@ -71,3 +71,27 @@ def test_the_sweep_gradient_is_scipys_forward_difference_from_one_batch():
     plain = minimize(lambda z: float(F(z[None, :])[0] @ w), np.array([0.9, -0.9]), method="L-BFGS-B",
                      bounds=list(zip(lower, upper)))
     assert batched.x == pytest.approx(plain.x, abs=1e-6)
+
+
+def test_a_limit_penalises_only_where_its_prediction_exceeds_it_and_counts_once():
+    """optim.objectives: eps of a target, plus PENALTY times the relative excess over a constraint's limit;
+    a limit given twice (two targets at its condition) is one limit."""
+    from types import SimpleNamespace
+
+    from optim.objectives import PENALTY, Limit, Objectives, Target
+
+    class Line:
+        def __init__(self, a, b):
+            self.a, self.b = a, b
+
+        def predict(self, X):
+            return self.a + self.b * X[:, 0]
+
+    models = {"y@c": SimpleNamespace(factors=["x"], model=Line(2.0, 1.0)),
+              "w@c": SimpleNamespace(factors=["x"], model=Line(1.0, 1.0))}
+    obj = Objectives(["x"], models, [Target("y@c", 2.0, 0.2)], [Limit("w@c", 1.5)] * 2)
+    X = np.array([[-1.0], [0.0], [0.5], [1.0]])
+    assert np.allclose(obj.eps(X)[:, 0], [0.5, 0.0, 0.25, 0.5])
+    assert np.allclose(obj.penalty(X), [0.0, 0.0, 0.0, PENALTY * 0.5 / 1.5])
+    f1 = obj.problems()["f1"](X)[:, 0]
+    assert np.allclose(f1, [0.5, 0.0, 0.25, 0.5 + PENALTY / 3])
