@@ -2,7 +2,8 @@
 
 Q^2 = 1 - PRESS / SST on the response's own scale is the calibration's gate; for a polynomial it comes from
 the leave-one-out predictions of its hat matrix, for Kriging from refitting without each run (the
-hyper-parameters re-optimised each time: a leave-one-out with fixed hyper-parameters reads looser).
+hyper-parameters re-optimised each time, from the fitted ones: a leave-one-out with fixed
+hyper-parameters reads looser).
 """
 from __future__ import annotations
 
@@ -10,9 +11,9 @@ from typing import Sequence
 
 import numpy as np
 from scipy import stats
-from sklearn.model_selection import KFold, LeaveOneOut, cross_val_predict
+from sklearn.model_selection import KFold, cross_val_predict
 
-from surrogates.kriging import kriging
+from surrogates.kriging import kriging, loo_prediction
 from surrogates.polynomial import PolynomialSurface, pure_error
 from surrogates.sensitivity import sobol_indices
 
@@ -56,12 +57,12 @@ def quality(model, X: np.ndarray, y: np.ndarray, factors: Sequence[str], folds: 
             out["cv_rmse"] = float(np.sqrt(np.mean((cv - y) ** 2)))
         loo = m.loo_prediction_
     else:
-        loo = cross_val_predict(kriging(len(factors)), X, y, cv=LeaveOneOut())
+        loo = loo_prediction(model, X, y)
         out.update({"q2": q2(y, loo), "r2": float(model.score(X, y))})
     out["loo_prediction"] = loo.tolist()
     out["observed"] = y.tolist()
     out["fitted"] = model.predict(X).tolist()
     if isinstance(model, PolynomialSurface) and n >= 4:
-        out["kriging_q2"] = q2(y, cross_val_predict(kriging(len(factors)), X, y, cv=LeaveOneOut()))
+        out["kriging_q2"] = q2(y, loo_prediction(kriging(len(factors)).fit(X, y), X, y))
     out["sobol"] = sobol_indices(model.predict, list(factors), n=512)
     return out

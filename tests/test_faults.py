@@ -83,16 +83,19 @@ def test_batch_goes_on_and_records_failures(tmp_path, fault_scenes):
 
 
 def test_a_second_run_on_a_busy_study_refuses(tmp_path, fault_scenes):
-    data = {"name": "busy", "scene": "faulty", "factors": [{"name": "sleep_s", "low": 3.0, "high": 4.0, "unit": "s"}],
+    data = {"name": "busy", "scene": "faulty", "factors": [{"name": "sleep_s", "low": 2.0, "high": 2.5, "unit": "s"}],
             "plans": [{"name": "p", "design": "full_factorial"}], "executor": {"jobs": 2}}
     path = write_study(tmp_path, data)
     env = {**os.environ, "DEM_CAL_SCENES_DIR": str(fault_scenes)}
     first = subprocess.Popen([*DEM_CAL, "run", str(path)], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    time.sleep(2.0)
+    runs = load_study(path).study_dir / "runs"
+    deadline = time.monotonic() + 30
+    while len(list(runs.glob("*/invocations.log"))) < 2:  # both runs started: the first holds the study's lock
+        assert time.monotonic() < deadline and first.poll() is None, "the first run never started its two runs"
+        time.sleep(0.05)
     second = subprocess.run([*DEM_CAL, "run", str(path)], env=env, capture_output=True, text=True)
     assert second.returncode == 4 and "another `dem-cal run`" in second.stderr
     assert first.wait(60) == 0
-    runs = load_study(path).study_dir / "runs"
     counts = [len((d / "invocations.log").read_text().splitlines()) for d in runs.iterdir()]
     assert counts == [1, 1]
     waited = subprocess.run([*DEM_CAL, "run", "--wait", str(path)], env=env, capture_output=True, text=True)

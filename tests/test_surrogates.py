@@ -160,3 +160,21 @@ def test_replicated_points_give_the_run_scatter_and_the_lack_of_fit_stays_in_a_m
     assert single.pure_error_dof_ == 0
     _, fit0 = single.predict_std(at)
     assert single.predict_std(at, replicates=1000)[1][0] == pytest.approx(fit0[0], rel=1e-2)
+
+
+def test_kriging_leave_one_out_predicts_each_run_without_it():
+    """A smooth surface with one run spiked by 10: Kriging's leave-one-out predicts the other runs closely
+    and the spiked one from its neighbours (it was left out), so Q^2 falls by the spike's weight."""
+    from surrogates import kriging, q2
+    from surrogates.kriging import loo_prediction
+
+    X = doe.full_factorial(["a", "b"], 5).coded
+    y = 2 + X[:, 0] + 0.5 * X[:, 1] ** 2
+    smooth = loo_prediction(kriging(2).fit(X, y), X, y)
+    assert np.abs(smooth - y).max() < 0.1 and q2(y, smooth) > 0.99
+    spiked = y.copy()
+    spiked[12] += 10  # the centre run
+    model = kriging(2).fit(X, spiked)
+    loo = loo_prediction(model, X, spiked)
+    assert abs(loo[12] - y[12]) < 0.5 < abs(model.predict(X[12:13])[0] - y[12])  # the fit on all runs leans to it
+    assert q2(spiked, loo) < 0.5

@@ -67,8 +67,11 @@ def mesh_volume(triangles):
     return float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6.0)
 
 
-def winding_number(points, triangles, chunk=2048):
-    """Generalised winding number of each point (1 inside a closed surface, 0 outside)."""
+def winding_number(points, triangles, chunk=128):
+    """Generalised winding number of each point (1 inside a closed surface, 0 outside).
+
+    Points go ``chunk`` at a time: a chunk's point-by-triangle arrays stay in the cache (2,048 points of a
+    1,280-triangle rock took 2.7 times as long for the same numbers)."""
     out = np.empty(len(points))
     for s in range(0, len(points), chunk):
         p = points[s:s + chunk, None, :]
