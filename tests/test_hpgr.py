@@ -153,11 +153,11 @@ def test_a_short_run_opens_the_floating_roll_and_passes_material(short_run):
     assert r["working_gap_m"] > 0.009 + 0.002  # away from the stop bars under load
     assert r["stop_bar_fraction"] < 0.5
     assert r["mass_flow_kg_s"] > 0 and r["flake_density_kg_m3"] > 0
-    for key in ("power_W", "pressing_force_N", "torque_fixed_Nm", "torque_floating_Nm", "specific_energy_J_kg",
+    for key in ("power_W", "pressing_force_N", "drive_torque_fixed_Nm", "drive_torque_floating_Nm", "specific_energy_J_kg",
                 "peak_pressure_Pa", "plug_flow_mass_flow_kg_s"):
         assert math.isfinite(r[key]), key
     assert r["power_W"] > 0 and r["pressing_force_N"] > 0
-    for key in ("torque_fixed_se_Nm", "torque_floating_se_Nm", "power_se_W"):
+    for key in ("drive_torque_fixed_se_Nm", "drive_torque_floating_se_Nm", "power_se_W"):
         assert r[key] > 0, key  # each steady mean with its batch standard error
     assert r["ejected_mass_fraction"] < 0.05  # rocks shot out of the nip stay a small share of the feed
     assert abs(r["mass_balance_error"]) < 0.01  # every kilogram fed is in the machine or went through
@@ -186,6 +186,27 @@ def test_the_pressure_map_of_a_real_run_adds_up_to_the_roll_force(short_run):
     profile = series[(series.series == "angle_profile") & (series.roll == 1)]
     peak = profile.angle_rad[profile.normal_stress_Pa.idxmax()]
     assert -0.05 < peak < 0.4  # the pressure peaks just above the neutral line
+
+
+@requires_yade
+def test_the_drive_torques_are_the_shear_stresses_arm_and_add_up_to_the_power(short_run):
+    """Each roll's drive torque is -R tau A summed over its pressure map (a normal stress has no arm): the
+    roll drives the bed in on the feed side of the neutral angle and takes some back below it. The two
+    drives at omega are the power, and the power over the mass flow the specific energy."""
+    import json
+
+    r = short_run["responses"]
+    result = json.load(open(f"{short_run['run_dir']}/result.json"))
+    p = {n: s["default"] for n, s in json.loads((SCENES / "hpgr.json").read_text())["parameters"].items()}
+    omega = p["roll_speed_m_s"] / (p["roll_diameter_m"] / 2)
+    assert r["power_W"] == pytest.approx((r["drive_torque_fixed_Nm"] + r["drive_torque_floating_Nm"]) * omega,
+                                         rel=1e-9)
+    assert r["specific_energy_J_kg"] == pytest.approx(r["power_W"] / r["mass_flow_kg_s"], rel=1e-9)
+    for name, check in result["diagnostics"]["map_drive_torque_Nm"].items():
+        # the map's segments at the roll radius against the contacts at their own radius (facets, overlaps)
+        assert check["rebuilt_from_map"] == pytest.approx(check["contacts"], rel=0.01, abs=1.0), name
+        assert check["driving"] > 0 > check["given_back"], name
+        assert check["driving"] + check["given_back"] == pytest.approx(check["rebuilt_from_map"], rel=1e-9)
 
 
 @requires_yade

@@ -202,7 +202,7 @@ class RollControl:
 
     def reset_sums(self):
         self.n = 0
-        self.sum = np.zeros(6)  # f_x floating, f_x fixed, torque fixed, torque floating, hydraulic force, on stop
+        self.sum = np.zeros(6)  # f_x floating, f_x fixed, drive torque fixed, floating, hydraulic force, on stop
 
     def speed_fraction(self, t):
         return min(max((t - self.start_s) / self.ramp_s, 0.0), 1.0) if self.ramp_s > 0 else float(t >= self.start_s)
@@ -222,8 +222,10 @@ class RollControl:
         self.k += 1
         if self.k % self.every:  # the means need not see every step: every tenth is an unbiased sample
             return
-        t_fix = u.sumTorques(self.fixed[1], (0, 1, 0), O.bodies[self.fixed[0]].state.pos)
-        t_flo = u.sumTorques(self.floating[1], (0, 1, 0), body.state.pos)
+        # drive torques: what each roll's motor applies about its own spin axis to hold its speed against
+        # the bed, positive while it draws power (the rolls counter-rotate: the fixed one spins about +y)
+        t_fix = -u.sumTorques(self.fixed[1], (0, 1, 0), O.bodies[self.fixed[0]].state.pos)
+        t_flo = -u.sumTorques(self.floating[1], (0, -1, 0), body.state.pos)
         self.sum += (f, u.sumForces(self.fixed[1], (1, 0, 0)), t_fix, t_flo, m.law.hydraulic_force(self.x, self.v),
                      1.0 if self.on_stop else 0.0)
         self.n += 1
@@ -236,7 +238,7 @@ class RollControl:
 
 # the roll series, one row per sample: whole-machine forces and torques (the slice's over its width share)
 ROLL_COLUMNS = ("time_s", "floating_position_m", "floating_velocity_m_s", "gap_m", "particle_force_N",
-                "hydraulic_force_N", "torque_fixed_Nm", "torque_floating_Nm", "on_stop_bars")
+                "hydraulic_force_N", "drive_torque_fixed_Nm", "drive_torque_floating_Nm", "on_stop_bars")
 THROUGHPUT_COLUMNS = ("time_s", "passed_mass_kg", "bypass_mass_kg")
 
 
@@ -481,10 +483,9 @@ def respond(ctx, run):
     rate = float(np.polyfit(tp, passed["passed_mass_kg"][steady], 1)[0])  # full-machine kg/s
     bypass = float(np.polyfit(tp, passed["bypass_mass_kg"][steady], 1)[0])
     force = float(roll["particle_force_N"][steady].mean())  # particle force on the floating roll, full machine (N)
-    torque_fixed, torque_floating = roll["torque_fixed_Nm"][steady], roll["torque_floating_Nm"][steady]
+    torque_fixed, torque_floating = roll["drive_torque_fixed_Nm"][steady], roll["drive_torque_floating_Nm"][steady]
     t_fix, t_flo = float(torque_fixed.mean()), float(torque_floating.mean())
-    # the motors work against the bed's torques: -(T_fixed omega + T_floating (-omega)), sample by sample
-    power_samples = -(torque_fixed - torque_floating) * m.omega
+    power_samples = (torque_fixed + torque_floating) * m.omega  # both rolls at omega, sample by sample
     power = float(power_samples.mean())
     phi = float(np.nanmean(run.flake_samples)) if run.flake_samples else float("nan")
     flake_density = phi * p["density_kg_m3"]
@@ -519,11 +520,11 @@ def respond(ctx, run):
         "pressing_force_N": force,
         "specific_pressing_force_Pa": force / (2 * m.R * m.b),
         "hydraulic_force_N": float(roll["hydraulic_force_N"][steady].mean()),
-        "torque_fixed_Nm": t_fix,
-        "torque_floating_Nm": t_flo,
+        "drive_torque_fixed_Nm": t_fix,
+        "drive_torque_floating_Nm": t_flo,
         "power_W": power,
-        "torque_fixed_se_Nm": scene_kit.batch_standard_error(torque_fixed),
-        "torque_floating_se_Nm": scene_kit.batch_standard_error(torque_floating),
+        "drive_torque_fixed_se_Nm": scene_kit.batch_standard_error(torque_fixed),
+        "drive_torque_floating_se_Nm": scene_kit.batch_standard_error(torque_floating),
         "power_se_W": scene_kit.batch_standard_error(power_samples),
         "specific_energy_J_kg": power / rate if rate > 0 else float("nan"),
         "peak_pressure_Pa": float(normal.max()) if len(normal) else float("nan"),
@@ -547,6 +548,10 @@ def respond(ctx, run):
                                  "contacts": (fmap.force_sum / snapshots).tolist(),
                                  "sumForces": (run.map_force_check / snapshots).tolist(),
                                  "unmapped": fmap.unmapped_N / snapshots},
+        # each roll's drive torque at the map's snapshots: from the contacts, and from the map's shear stresses
+        # split into where the roll drags the bed in (driving) and where the bed drags the roll (given back)
+        "map_drive_torque_Nm": {name: {k: v / m.scale for k, v in mp.drive_torque().items()}
+                                for name, mp in (("fixed", run.maps[0]), ("floating", run.maps[1]))},
         "map_snapshots": fmap.snapshots, "rocks_in_scene": len(feed.rocks), "modelled_width_m": m.w,
         "width_scale": m.scale, "template": feed.template, "sample_interval_s": float(t[1] - t[0]) if len(t) > 1 else 0}}
 

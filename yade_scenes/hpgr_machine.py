@@ -126,6 +126,7 @@ class PressureMap:
         self.snapshots = 0
         self.unmapped_N = 0.0
         self.force_sum = np.zeros(2)  # the contact forces themselves (x, z), for the integral check
+        self.drive_torque_sum = 0.0  # -sum of r tau over the contacts: the torque that holds the roll's speed
 
     def add(self, centre_xz, side, points, forces, axial_y0=0.0):
         """One snapshot: contact points (n x 3, m) and forces on the roll (n x 3, N).
@@ -145,6 +146,7 @@ class PressureMap:
         self.force_sum += fxz.sum(axis=0)
         sigma = -(fxz * n).sum(axis=1)
         tau = (fxz * t).sum(axis=1)
+        self.drive_torque_sum -= float((r * tau).sum())
         theta = np.arctan2(rz, side * rx)
         ia = np.digitize(theta, self.angles) - 1
         iw = np.clip(np.digitize(points[:, 1] - axial_y0, self.widths) - 1, 0, len(self.widths) - 2)
@@ -176,6 +178,17 @@ class PressureMap:
         fn = (normal * area).sum(axis=1)
         fs = (shear * area).sum(axis=1)
         return np.array([(-fn * nx + fs * tx).sum(), (-fn * nz + fs * tz).sum()])
+
+    def drive_torque(self):
+        """Mean drive torque at the snapshots (N m): ``contacts`` (sum of -r tau), and rebuilt from the binned
+        shear stresses, -R tau A per segment, summed where the roll drives the bed (tau < 0, ``driving``) and
+        where the bed drives the roll (tau > 0, ``given_back``, negative). A normal stress has no arm about
+        the axis: the torque is the net of the two shear zones either side of the neutral angle."""
+        _, shear = self.stresses()
+        parts = -self.R * shear * self.segment_area()
+        return {"contacts": self.drive_torque_sum / max(self.snapshots, 1),
+                "rebuilt_from_map": float(parts.sum()), "driving": float(parts[parts > 0].sum()),
+                "given_back": float(parts[parts < 0].sum())}
 
     def angle_profile(self):
         """(mid-angles, width-mean normal stress, width-mean shear stress)."""
