@@ -1,8 +1,8 @@
 """Twin experiments on the Brazilian scene: how many YADE runs dem-cal needs to a verified congruent point
 when the lab is YADE itself at hidden parameters, and whether it gets the parameters back.
 
-Per case (2, 3 or 5 factors) and design seed: YADE at the hidden point (inside the bounds) over
-``--lab-seeds`` packings gives the targets (their mean, Delta 5 %); a study with the case's design, its
+Per case (2, 3 or 5 factors): YADE at the hidden point (inside the bounds) over ``--lab-seeds`` packings
+gives the targets (their mean, Delta 5 %), once for all the case's design seeds; per design seed a study with the case's design, its
 points spread over ``design_seeds`` packings, verification on ``--replicates`` seeds and sequential rounds
 within the case's run goal goes through ``dem_cal.all_stages``.  Recorded per twin: the YADE runs to the
 end (to the first verified congruent point, when there is one), the verdict, the recovered factors' errors,
@@ -77,11 +77,15 @@ def lab_values(hidden: dict, targets: list[str], fidelity: str, seeds: list[int]
     return {t: [r["responses"][t] for r in runs] for t in targets}
 
 
-def twin(case: int, design_seed: int, fidelity: str, lab_seeds: int, replicates: int, folder: Path) -> dict:
+def hidden_point(case: int) -> dict:
+    return {f: natural(f, HIDDEN_CODED[f]) for f in CASES[case][0]}
+
+
+def twin(case: int, design_seed: int, fidelity: str, lab: dict, replicates: int, folder: Path) -> dict:
+    """One twin against ``lab`` (the hidden point's runs, shared by the design seeds of a case)."""
     factors, targets, plans, goal = CASES[case]
-    hidden = {f: natural(f, HIDDEN_CODED[f]) for f in factors}
+    hidden = hidden_point(case)
     t0 = time.perf_counter()
-    lab = lab_values(hidden, targets, fidelity, [1000 + k for k in range(lab_seeds)], folder / "lab")
     initial = {2: 9, 3: 15}.get(case)  # the CCD's points; the 5-factor design depends on the screening
     data = {
         "name": f"twin{case}_seed{design_seed}", "scene": "brazilian", "fidelity": fidelity,
@@ -111,7 +115,7 @@ def twin(case: int, design_seed: int, fidelity: str, lab_seeds: int, replicates:
     ident = cal["identifiability"]
     return {"case": case, "design_seed": design_seed, "fidelity": fidelity, "goal_runs": goal,
             "runs": int(counts.get("ok", 0) + counts.get("failed", 0)), "failed_runs": int(counts.get("failed", 0)),
-            "lab_runs": lab_seeds, "congruent": bool(pick["congruent"]), "rounds": len(val.get("rounds", [])),
+            "lab_runs": len(next(iter(lab.values()))), "congruent": bool(pick["congruent"]), "rounds": len(val.get("rounds", [])),
             "lab": {t: {"mean": float(np.mean(v)), "runs": v} for t, v in lab.items()},
             "verified": {k: {"y_sim_mean": c["y_sim_mean"], "y_ref": c["y_ref"], "eps": c["eps"]}
                          for k, c in pick["checks"].items()},
@@ -133,7 +137,9 @@ def render(data: dict) -> None:
                   f"{rec['rounds']} sequential round(s), {'congruent' if rec['congruent'] else 'NOT congruent'} "
                   f"(eps of the verified mean: {eps}); "
                   f"recovered {errors}; pinned: {', '.join(rec['pinned']) or 'none'}; "
-                  f"{rec['wall_s'] / 60:.1f} min"]
+                  + (f"{rec['wall_s'] / 60:.1f} min of study (the case's lab runs, shared by its design seeds, "
+                        f"{rec['lab_wall_s'] / 60:.1f} min)"
+                     if "lab_wall_s" in rec else f"{rec['wall_s'] / 60:.1f} min with the lab runs")]
     PAGE.write_text("\n".join(lines) + "\n")
 
 
@@ -149,10 +155,15 @@ def main() -> None:
                             text=True).stdout.strip() or "unknown"  # a copy of the tree has no .git
     data = json.loads(RESULTS.read_text()) if RESULTS.exists() else {"twins": []}
     for case in args.cases:
+        t0 = time.perf_counter()
+        with tempfile.TemporaryDirectory(prefix="dem-cal-twin-lab-") as tmp:
+            lab = lab_values(hidden_point(case), CASES[case][1], args.fidelity,
+                             [1000 + k for k in range(args.lab_seeds)], Path(tmp))
+        lab_wall = time.perf_counter() - t0  # counted once per case: its design seeds share the lab
         for seed in args.design_seeds:
             with tempfile.TemporaryDirectory(prefix="dem-cal-twin-") as tmp:
-                rec = twin(case, seed, args.fidelity, args.lab_seeds, args.replicates, Path(tmp))
-            rec.update(date=datetime.date.today().isoformat(), commit=commit, machine=platform.node())
+                rec = twin(case, seed, args.fidelity, lab, args.replicates, Path(tmp))
+            rec.update(lab_wall_s=lab_wall, date=datetime.date.today().isoformat(), commit=commit, machine=platform.node())
             print(json.dumps({k: rec[k] for k in ("case", "design_seed", "runs", "congruent", "pinned")}))
             data["twins"] = [r for r in data["twins"] if (r["case"], r["design_seed"], r["fidelity"])
                              != (case, seed, args.fidelity)] + [rec]
