@@ -96,11 +96,10 @@ def test_a_wheel_ships_every_scene_file_and_the_schema():
     import tomllib
 
     config = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
-    for package in ("dem_cal", "yade_scenes"):
-        assert package in config["packages"]
-        patterns = config["package-data"][package] + ["*.py"]
-        folder = ROOT / package
-        files = [p.relative_to(folder).as_posix() for p in folder.rglob("*")
-                 if p.is_file() and "__pycache__" not in p.parts]
-        assert files and all(any(fnmatch.fnmatch(f, pat) and f.count("/") == pat.count("/") for pat in patterns)
-                             for f in files), [f for f in files if not any(fnmatch.fnmatch(f, p) for p in patterns)]
+    for top in ("dem_cal", "yade_scenes"):
+        files = [p.relative_to(ROOT) for p in (ROOT / top).rglob("*") if p.is_file() and "__pycache__" not in p.parts]
+        unshipped = [f.as_posix() for f in files
+                     if ".".join(f.parent.parts) not in config["packages"]  # every folder is a listed package
+                     or not any(fnmatch.fnmatch(f.name, pat)
+                                for pat in config["package-data"].get(".".join(f.parent.parts), []) + ["*.py"])]
+        assert files and not unshipped, unshipped
