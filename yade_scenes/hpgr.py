@@ -453,10 +453,11 @@ def steady_gap_time(t, gap, gap_mean, gap_std):
         (float(t[k - 1]) if not len(outside) else float("nan"))
 
 
-def pressure_series(ctx, sections):
-    """The pressure maps, angle and width profiles of both rolls as series."""
+def pressure_series(ctx, maps):
+    """The pressure maps, angle and width profiles of both rolls (0 fixed, 1 floating) as series."""
     map_rows, profile_rows, width_rows = [], [], []
-    for k, (name, mp, _, ang, nrm, shr, wid, acr) in enumerate(sections):
+    for k, mp in enumerate(maps):
+        ang, nrm, shr = mp.angle_profile()
         sn, ss = mp.stresses()
         for a in range(sn.shape[0]):
             if np.any(sn[a] != 0):
@@ -464,10 +465,63 @@ def pressure_series(ctx, sections):
                     map_rows.append((k, 0.5 * (mp.angles[a] + mp.angles[a + 1]), 0.5 * (mp.widths[j] + mp.widths[j + 1]),
                                      sn[a, j], ss[a, j]))
                 profile_rows.append((k, ang[a], nrm[a], shr[a]))
-        width_rows += [(k, y, s) for y, s in zip(wid, acr)]
+        width_rows += [(k, y, s) for y, s in zip(*mp.width_profile())]
     ctx.add_series("pressure_map", ["roll", "angle_rad", "y_m", "normal_stress_Pa", "shear_stress_Pa"], map_rows)
     ctx.add_series("angle_profile", ["roll", "angle_rad", "normal_stress_Pa", "shear_stress_Pa"], profile_rows)
     ctx.add_series("width_profile", ["roll", "y_m", "normal_stress_Pa"], width_rows)
+
+
+def roll_responses(roll, steady, m):
+    """The gap, the bed's force on the floating roll, the drive torques and the power over the steady window."""
+    gap = roll["gap_m"][steady]
+    torque_fixed, torque_floating = roll["drive_torque_fixed_Nm"][steady], roll["drive_torque_floating_Nm"][steady]
+    power_samples = (torque_fixed + torque_floating) * m.omega  # both rolls at omega, sample by sample
+    force = float(roll["particle_force_N"][steady].mean())  # particle force on the floating roll, full machine (N)
+    return {
+        "working_gap_m": float(gap.mean()),
+        "working_gap_std_m": float(gap.std()),
+        "steady_gap_time_s": steady_gap_time(roll["time_s"], roll["gap_m"], float(gap.mean()), float(gap.std())),
+        "pressing_force_N": force,
+        "specific_pressing_force_Pa": force / (2 * m.R * m.b),
+        "hydraulic_force_N": float(roll["hydraulic_force_N"][steady].mean()),
+        "drive_torque_fixed_Nm": float(torque_fixed.mean()),
+        "drive_torque_floating_Nm": float(torque_floating.mean()),
+        "power_W": float(power_samples.mean()),
+        "drive_torque_fixed_se_Nm": scene_kit.batch_standard_error(torque_fixed),
+        "drive_torque_floating_se_Nm": scene_kit.batch_standard_error(torque_floating),
+        "power_se_W": scene_kit.batch_standard_error(power_samples),
+        "stop_bar_fraction": float(roll["on_stop_bars"][steady].mean()),
+        "natural_frequency_Hz": m.law.natural_frequency_hz,
+        "damping_ratio": m.law.damping_ratio,
+    }
+
+
+def throughput_responses(passed, steady, m):
+    """Mass flows through the gap and past the roll ends: slopes of the counted masses over the steady window."""
+    tp = passed["time_s"][steady]
+    rate = float(np.polyfit(tp, passed["passed_mass_kg"][steady], 1)[0])  # full-machine kg/s
+    bypass = float(np.polyfit(tp, passed["bypass_mass_kg"][steady], 1)[0])
+    return {
+        "mass_flow_kg_s": rate,
+        "throughput_t_h": rate * 3.6,
+        "specific_throughput_kg_m3": rate / (m.b * 2 * m.R * m.u),  # kg/s / (m^2 m/s): SI of t s/(h m^3)
+        "bypass_mass_flow_kg_s": bypass,
+        "bypass_fraction": bypass / (rate + bypass) if rate + bypass > 0 else float("nan"),
+    }
+
+
+def map_responses(fmap):
+    """The floating roll's pressure peak, its angle, the neutral angle and the edge effect, from its map."""
+    angles, normal, shear = fmap.angle_profile()
+    _, across = fmap.width_profile()
+    centre = across[len(across) // 3: len(across) - len(across) // 3]
+    edge = np.concatenate([across[:1], across[-1:]])
+    return {
+        "peak_pressure_Pa": float(normal.max()) if len(normal) else float("nan"),
+        "peak_pressure_angle_rad": hpgr_machine.peak_angle(angles, normal),
+        "shear_reversal_angle_rad": hpgr_machine.shear_reversal_angle(angles, normal, shear),
+        "edge_pressure_ratio": float(edge.mean() / centre.mean()) if len(centre) and centre.mean() > 0 else float("nan"),
+    }
 
 
 def respond(ctx, run):
@@ -477,63 +531,18 @@ def respond(ctx, run):
     passed = dict(zip(THROUGHPUT_COLUMNS, np.array(run.throughput_rows).T))
     t = roll["time_s"]
     steady = scene_kit.steady_samples(t, p["steady_start_s"], p)
-    gap = roll["gap_m"]
-    gap_mean, gap_std = float(gap[steady].mean()), float(gap[steady].std())
-    tp = passed["time_s"][steady]
-    rate = float(np.polyfit(tp, passed["passed_mass_kg"][steady], 1)[0])  # full-machine kg/s
-    bypass = float(np.polyfit(tp, passed["bypass_mass_kg"][steady], 1)[0])
-    force = float(roll["particle_force_N"][steady].mean())  # particle force on the floating roll, full machine (N)
-    torque_fixed, torque_floating = roll["drive_torque_fixed_Nm"][steady], roll["drive_torque_floating_Nm"][steady]
-    t_fix, t_flo = float(torque_fixed.mean()), float(torque_floating.mean())
-    power_samples = (torque_fixed + torque_floating) * m.omega  # both rolls at omega, sample by sample
-    power = float(power_samples.mean())
+    responses = {**roll_responses(roll, steady, m), **throughput_responses(passed, steady, m),
+                 **map_responses(run.maps[1])}
+    rate = responses["mass_flow_kg_s"]
     phi = float(np.nanmean(run.flake_samples)) if run.flake_samples else float("nan")
-    flake_density = phi * p["density_kg_m3"]
-    plug = hpgr_machine.plug_flow_mass_flow(flake_density, gap_mean, m.b, m.u)
-    sections = []
-    for name, mp, side in (("fixed", run.maps[0], 1), ("floating", run.maps[1], -1)):
-        angles, normal, shear = mp.angle_profile()
-        widths, across = mp.width_profile()
-        sections.append((name, mp, side, angles, normal, shear, widths, across))
-    _, fmap, _, angles, normal, shear, widths, across = sections[1]
-    snapshots = max(fmap.snapshots, 1)
-    centre = across[len(across) // 3: len(across) - len(across) // 3]
-    edge = np.concatenate([across[:1], across[-1:]])
-    ctx.add_series("roll", list(ROLL_COLUMNS), np.array(run.roll_rows).tolist())
-    ctx.add_series("throughput", list(THROUGHPUT_COLUMNS), np.array(run.throughput_rows).tolist())
-    pressure_series(ctx, sections)
-    mc = rate / (m.b * 2 * m.R * m.u)  # kg/s / (m^2 m/s) = kg/m^3 (SI of t s/(h m^3))
+    plug = hpgr_machine.plug_flow_mass_flow(phi * p["density_kg_m3"], responses["working_gap_m"], m.b, m.u)
     made, intact = run.passed_bonds
-    responses = {
-        "working_gap_m": gap_mean,
-        "working_gap_std_m": gap_std,
-        "steady_gap_time_s": steady_gap_time(t, gap, gap_mean, gap_std),
-        "mass_flow_kg_s": rate,
-        "throughput_t_h": rate * 3.6,
-        "specific_throughput_kg_m3": mc,
-        "bypass_mass_flow_kg_s": bypass,
-        "bypass_fraction": bypass / (rate + bypass) if rate + bypass > 0 else float("nan"),
+    responses.update({
         "flake_solid_fraction": phi,
-        "flake_density_kg_m3": flake_density,
+        "flake_density_kg_m3": phi * p["density_kg_m3"],
         "plug_flow_mass_flow_kg_s": plug,
         "plug_flow_difference": (rate - plug) / plug if plug > 0 else float("nan"),
-        "pressing_force_N": force,
-        "specific_pressing_force_Pa": force / (2 * m.R * m.b),
-        "hydraulic_force_N": float(roll["hydraulic_force_N"][steady].mean()),
-        "drive_torque_fixed_Nm": t_fix,
-        "drive_torque_floating_Nm": t_flo,
-        "power_W": power,
-        "drive_torque_fixed_se_Nm": scene_kit.batch_standard_error(torque_fixed),
-        "drive_torque_floating_se_Nm": scene_kit.batch_standard_error(torque_floating),
-        "power_se_W": scene_kit.batch_standard_error(power_samples),
-        "specific_energy_J_kg": power / rate if rate > 0 else float("nan"),
-        "peak_pressure_Pa": float(normal.max()) if len(normal) else float("nan"),
-        "peak_pressure_angle_rad": hpgr_machine.peak_angle(angles, normal),
-        "shear_reversal_angle_rad": hpgr_machine.shear_reversal_angle(angles, normal, shear),
-        "edge_pressure_ratio": float(edge.mean() / centre.mean()) if len(centre) and centre.mean() > 0 else float("nan"),
-        "stop_bar_fraction": float(roll["on_stop_bars"][steady].mean()),
-        "natural_frequency_Hz": m.law.natural_frequency_hz,
-        "damping_ratio": m.law.damping_ratio,
+        "specific_energy_J_kg": responses["power_W"] / rate if rate > 0 else float("nan"),
         "broken_bond_fraction": 1 - intact / made if made else float("nan"),
         "simulated_time_s": float(O.time),
         "ejected_rocks": float(len(run.ejected)),
@@ -542,7 +551,12 @@ def respond(ctx, run):
         "mass_balance_error": rock_feed.mass_balance_error(
             feed.fed_mass, feed.mass_in_scene([k for k in feed.rocks if k not in run.counted]),
             run.passed_mass + run.bypass_mass),
-    }
+    })
+    ctx.add_series("roll", list(ROLL_COLUMNS), np.array(run.roll_rows).tolist())
+    ctx.add_series("throughput", list(THROUGHPUT_COLUMNS), np.array(run.throughput_rows).tolist())
+    pressure_series(ctx, run.maps)
+    fmap = run.maps[1]
+    snapshots = max(fmap.snapshots, 1)
     return {"responses": responses, "diagnostics": {
         "map_force_floating_N": {"rebuilt_from_map": fmap.total_force_xz(-1).tolist(),
                                  "contacts": (fmap.force_sum / snapshots).tolist(),
