@@ -556,6 +556,57 @@ def breakage_level(break_z, start, k):
     return hist, edges, float(0.5 * (edges[np.argmax(hist)] + edges[np.argmax(hist) + 1]))
 
 
+def load_responses(m, t, steady, cycles, k, p):
+    """Power, the mantle's force and hydroset pressure with its dominant frequency, over the steady window."""
+    power = m["power_W"][steady]
+    fz = m["hydroset_force_N"][steady]
+    area = p["hydroset_area_m2"]
+    moving = t >= k.start + 1.0 / p["eccentric_frequency_Hz"] * 0.25
+    freq = cc.dominant_frequency(t[moving], m["hydroset_force_N"][moving])
+    forces = np.column_stack([m["force_x_N"][steady], m["force_y_N"][steady], fz])
+    return {
+        "power_W": float(power.mean()),
+        # standard errors from the scatter between the window's eccentric cycles (nan with fewer than two)
+        "power_se_W": scene_kit.batch_standard_error(power, cycles),
+        "hydroset_pressure_se_Pa": scene_kit.batch_standard_error(fz, cycles) / area,
+        "mantle_force_N": float(np.mean(np.linalg.norm(forces, axis=1))),
+        "mantle_vertical_force_N": float(fz.mean()),
+        "hydroset_pressure_Pa": float(fz.mean()) / area, "hydroset_pressure_max_Pa": float(fz.max()) / area,
+        "pressure_frequency_Hz": freq, "pressure_frequency_ratio": freq / p["eccentric_frequency_Hz"],
+        "mass_in_chamber_kg": float(m["chamber_mass_kg"][steady].mean()),
+        "choke_fed_fraction": float(m["hopper_full"][steady].mean()),
+    }
+
+
+def product_responses(pieces, css_m):
+    """P50, P80, the share finer than the CSS and the share still bonded, by mass of the discharged pieces."""
+    sizes, masses = np.array([x[2] for x in pieces]), np.array([x[1] for x in pieces])
+    bonded = np.array([x[3] for x in pieces], bool)
+    share = (lambda mask: float(masses[mask].sum() / masses.sum())) if len(masses) else (lambda mask: float("nan"))
+    return {"product_p50_m": cc.mass_percentile(sizes, masses, 0.5), "product_p80_m": cc.mass_percentile(sizes, masses, 0.8),
+            "product_passing_css": share(sizes <= css_m), "product_bonded_fraction": share(bonded)}
+
+
+def gap_responses(k, kin):
+    """The close and open side settings of the kinematics, and of the mantle YADE moved (its measured tilt)."""
+    close, open_ = k.gaps(0.0)
+    after = kin["time_s"] >= k.start
+    gamma_meas = float(np.median(kin["tilt_rad"][after])) if np.any(after) else k.gamma
+    css_meas, oss_meas = k.gaps(0.0, gamma_meas)
+    return {"css_kinematic_m": close, "oss_kinematic_m": open_, "css_measured_m": css_meas, "oss_measured_m": oss_meas,
+            "nutation_angle_rad": k.gamma, "mantle_lift_m": k.lift}, gamma_meas
+
+
+def product_series(ctx, run, pieces, p):
+    """The product's passing curve, every discharged piece (runs can be pooled into one product)."""
+    sizes, masses = np.array([x[2] for x in pieces]), np.array([x[1] for x in pieces])
+    sieves = np.geomspace(max(p["sphere_radius_m"], 1e-4), 2 * p["size_m"] * (1 + p["size_spread"]), 12)
+    passing = [float(masses[sizes <= s].sum() / masses.sum()) if len(masses) else float("nan") for s in sieves]
+    ctx.add_series("product_psd", ["sieve_m", "passing"], list(zip(sieves.tolist(), passing)))
+    ctx.add_series("product_pieces", ["time_s", "mass_kg", "size_m", "bonded"],
+                   [[tb, mass, size, float(bonded)] for tb, mass, size, bonded in run.product])
+
+
 def respond(ctx, run):
     """Steady-window responses and the series."""
     p, k, feed = run.p, run.k, run.feed
@@ -565,50 +616,22 @@ def respond(ctx, run):
     start, cycles, steady = steady_window(t, p)
     ts = t[steady]
     capacity = cc.slope(ts, m["discharged_mass_kg"][steady])
-    power = float(m["power_W"][steady].mean())
-    fz = m["hydroset_force_N"][steady]
-    area = p["hydroset_area_m2"]
-    moving = t >= k.start + 1.0 / p["eccentric_frequency_Hz"] * 0.25
-    freq = cc.dominant_frequency(t[moving], m["hydroset_force_N"][moving])
-    # new bonds come in with every replaced rock, so the rate is the slope of the bonds broken so far
-    bonds_rate = cc.slope(ts, m["broken_bonds"][steady])
-    in_window = [x for x in run.product if x[0] >= start] or run.product
-    sizes = np.array([x[2] for x in in_window])
-    masses = np.array([x[1] for x in in_window])
+    pieces = [x for x in run.product if x[0] >= start] or run.product  # discharged in the window
     break_z = [(tb, z) for tb, _, _, z, _ in run.bonder.events]  # when and at which height each bond broke
     hist, edges, level = breakage_level(break_z, start, k)
-    close, open_ = k.gaps(0.0)
-    # the gaps of the mantle YADE moved: its measured tilt in the gap function, at the sampled times
-    after = kin["time_s"] >= k.start
-    gamma_meas = float(np.median(kin["tilt_rad"][after])) if np.any(after) else k.gamma
-    css_meas, oss_meas = k.gaps(0.0, gamma_meas)
+    gaps, gamma_meas = gap_responses(k, kin)
     res = float(np.mean(run.residence)) if run.residence else float("nan")
-    forces = np.column_stack([m["force_x_N"][steady], m["force_y_N"][steady], fz])
     responses = {
         "mass_flow_kg_s": capacity, "throughput_t_h": capacity * 3.6,
+        "mass_flow_se_kg_s": scene_kit.batch_standard_error(m["discharged_mass_kg"][steady], cycles, ts),
         "steady_window_start_s": float(ts[0]), "steady_window_end_s": float(ts[-1]),
         "steady_cycles": float(cycles), "simulated_time_s": float(O.time),
-        "product_p50_m": cc.mass_percentile(sizes, masses, 0.5), "product_p80_m": cc.mass_percentile(sizes, masses, 0.8),
-        "product_passing_css": float(masses[sizes <= p["css_m"]].sum() / masses.sum()) if len(masses) else float("nan"),
-        "product_bonded_fraction": float(masses[np.array([x[3] for x in in_window], bool)].sum() / masses.sum())
-        if len(masses) else float("nan"),
-        "power_W": power, "specific_energy_J_kg": power / capacity if capacity > 0 else float("nan"),
-        # standard errors from the scatter between the window's eccentric cycles (nan with fewer than two)
-        "mass_flow_se_kg_s": scene_kit.batch_standard_error(m["discharged_mass_kg"][steady], cycles, ts),
-        "power_se_W": scene_kit.batch_standard_error(m["power_W"][steady], cycles),
-        "hydroset_pressure_se_Pa": scene_kit.batch_standard_error(fz, cycles) / area,
-        "mantle_force_N": float(np.mean(np.linalg.norm(forces, axis=1))),
-        "mantle_vertical_force_N": float(fz.mean()),
-        "hydroset_pressure_Pa": float(fz.mean()) / area, "hydroset_pressure_max_Pa": float(fz.max()) / area,
-        "pressure_frequency_Hz": freq, "pressure_frequency_ratio": freq / p["eccentric_frequency_Hz"],
-        "bond_breakage_rate_1_s": bonds_rate,
+        **product_responses(pieces, p["css_m"]), **load_responses(m, t, steady, cycles, k, p), **gaps,
+        # new bonds come in with every replaced rock, so the rate is the slope of the bonds broken so far
+        "bond_breakage_rate_1_s": cc.slope(ts, m["broken_bonds"][steady]),
         "broken_bond_fraction": float(len(break_z)) / run.bonds_made if run.bonds_made else float("nan"),
         "compression_level_m": level,
-        "mass_in_chamber_kg": float(m["chamber_mass_kg"][steady].mean()),
-        "choke_fed_fraction": float(m["hopper_full"][steady].mean()),
         "residence_time_s": res, "compressions_per_rock": res * p["eccentric_frequency_Hz"],
-        "css_kinematic_m": close, "oss_kinematic_m": open_, "css_measured_m": css_meas, "oss_measured_m": oss_meas,
-        "nutation_angle_rad": k.gamma, "mantle_lift_m": k.lift,
         "mantle_spin_Hz": float(m["spin_rad_s"][-1]) / (2 * math.pi),
         "replaced_rocks": float(len(run.replaced_at)), "too_small_rocks": float(len(feed.too_small)),
         "meta_solid_fraction": float(np.mean(feed.solid_fractions)) if feed.solid_fractions else float("nan"),
@@ -618,13 +641,9 @@ def respond(ctx, run):
         "mass_balance_error": rock_feed.mass_balance_error(feed.fed_mass, feed.mass_in_scene(),
                                                            run.discharged_mass + run.lost_mass),
     }
+    responses["specific_energy_J_kg"] = responses["power_W"] / capacity if capacity > 0 else float("nan")
     ctx.add_series("machine", list(MACHINE_COLUMNS), np.array(run.machine).tolist())
-    sieves = np.geomspace(max(p["sphere_radius_m"], 1e-4), 2 * p["size_m"] * (1 + p["size_spread"]), 12)
-    passing = [float(masses[sizes <= s].sum() / masses.sum()) if len(masses) else float("nan") for s in sieves]
-    ctx.add_series("product_psd", ["sieve_m", "passing"], list(zip(sieves.tolist(), passing)))
-    # every discharged piece, so runs (seeds) can be pooled into one product
-    ctx.add_series("product_pieces", ["time_s", "mass_kg", "size_m", "bonded"],
-                   [[tb, mass, size, float(bonded)] for tb, mass, size, bonded in run.product])
+    product_series(ctx, run, pieces, p)
     ctx.add_series("breakage_level", ["z_m", "broken_bonds"], list(zip((0.5 * (edges[1:] + edges[:-1])).tolist(),
                                                                      hist.tolist())))
     ctx.add_series("kinematics", list(KINEMATICS_COLUMNS), np.array(run.kinematics).tolist())
