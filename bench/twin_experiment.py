@@ -32,40 +32,13 @@ import numpy as np
 import yaml
 
 ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
+sys.path[:0] = [str(ROOT), str(ROOT / "bench")]
 
 from dem_cal import all_stages, load_study, status, try_scene  # noqa: E402
+from twins import BOUNDS, CASES, TOLERANCE, hidden_point, lab_seeds  # noqa: E402
 
 RESULTS = ROOT / "bench" / "results" / "twin_experiment.json"
 PAGE = ROOT / "docs" / "benchmarks" / "twin_experiment.md"
-TOLERANCE = 0.05  # Delta of every target, relative
-BOUNDS = {
-    "young_modulus_Pa": (1.5e10, 8.0e10, True),
-    "bond_tensile_strength_Pa": (5.0e6, 4.0e7, True),
-    "bond_shear_strength_Pa": (1.0e7, 8.0e7, True),
-    "stiffness_ratio": (0.1, 0.5, False),
-    "friction_coefficient": (0.37, 0.84, False),
-}
-HIDDEN_CODED = {"young_modulus_Pa": 0.45, "bond_tensile_strength_Pa": 0.35, "bond_shear_strength_Pa": -0.2,
-                "stiffness_ratio": -0.3, "friction_coefficient": 0.1}
-CCD = {"name": "rsm", "design": "central_composite", "face": "faced", "center": 1}
-CASES = {  # factors, targets, plans, the run goal (issue: <= 12, 20, 30 runs to a verified congruent point)
-    2: (["young_modulus_Pa", "bond_tensile_strength_Pa"], ["tensile_strength_Pa", "apparent_young_modulus_Pa"],
-        [CCD], 12),
-    3: (["young_modulus_Pa", "bond_tensile_strength_Pa", "bond_shear_strength_Pa"],
-        ["tensile_strength_Pa", "apparent_young_modulus_Pa", "broken_bond_fraction"], [CCD], 20),
-    5: (list(BOUNDS), ["tensile_strength_Pa", "apparent_young_modulus_Pa", "broken_bond_fraction"],
-        [{"name": "screen", "design": "definitive_screening"}, {**CCD, "factors_from": "screen"}], 30),
-}
-
-
-def natural(name: str, coded: float) -> float:
-    low, high, log = BOUNDS[name]
-    if log:
-        return float(10 ** (np.log10(low) + (coded + 1) / 2 * (np.log10(high) - np.log10(low))))
-    return float(low + (coded + 1) / 2 * (high - low))
-
-
 def lab_values(hidden: dict, targets: list[str], fidelity: str, seeds: list[int], folder: Path) -> dict:
     """The twin's lab: YADE at the hidden point over ``seeds`` packings, two runs at a time."""
     with ThreadPoolExecutor(2) as pool:
@@ -75,10 +48,6 @@ def lab_values(hidden: dict, targets: list[str], fidelity: str, seeds: list[int]
     if bad:
         raise SystemExit(f"the hidden point failed in YADE: {bad[0].get('reason')}")
     return {t: [r["responses"][t] for r in runs] for t in targets}
-
-
-def hidden_point(case: int) -> dict:
-    return {f: natural(f, HIDDEN_CODED[f]) for f in CASES[case][0]}
 
 
 def twin(case: int, design_seed: int, fidelity: str, lab: dict, replicates: int, folder: Path) -> dict:
@@ -158,7 +127,7 @@ def main() -> None:
         t0 = time.perf_counter()
         with tempfile.TemporaryDirectory(prefix="dem-cal-twin-lab-") as tmp:
             lab = lab_values(hidden_point(case), CASES[case][1], args.fidelity,
-                             [1000 + k for k in range(args.lab_seeds)], Path(tmp))
+                             lab_seeds(args.lab_seeds), Path(tmp))
         lab_wall = time.perf_counter() - t0  # counted once per case: its design seeds share the lab
         for seed in args.design_seeds:
             with tempfile.TemporaryDirectory(prefix="dem-cal-twin-") as tmp:
