@@ -198,6 +198,46 @@ def load_study(path: str | os.PathLike, study_dir: str | os.PathLike | None = No
     source = str(path)
     data = read_yaml(path)
     _schema_error(source, data)
+    scene, scenes = _scenes_of(source, data)
+    data = current_names(source, data, list(scenes.values()))
+    fidelity = data.get("fidelity", "default")
+    for s in scenes.values():
+        if fidelity not in s.fidelity:
+            raise StudyError(source, "fidelity", f"scene {s.name!r} has fidelity levels "
+                             f"{sorted(s.fidelity)}. Got {fidelity!r}.")
+    reader = _Reader(path, scene, scenes)
+    fixed = _fixed_values(reader, data)
+    factors = _factors(reader, data, fixed)
+    factor_names = {f.name for f in factors}
+    if "material" in data:
+        _take_material(source, path.parent, data["material"], scenes, fidelity, fixed, factor_names)
+    conditions = _conditions(reader, data, factor_names)
+    responses = _responses(reader, data)
+    plans = _check_plans(source, data.get("plans") or [], [f.name for f in factors])
+    executor = check_executor(data.get("executor") or {})
+    targets = [target for i, t in enumerate(data.get("targets") or [])
+               for target in load_targets(source, path.parent, i, t, responses, conditions, scene)]
+    if targets and not any(t.calibrate for t in targets):
+        raise StudyError(source, "targets", "every target has 'calibrate: false': at least one must be calibrated on.")
+    screening = {"plan": None, "level": 0.95, "min_active": 2, **(data.get("screening") or {})}
+    screens = [p["name"] for p in plans if is_screening(p)]
+    if screening["plan"] is not None and screening["plan"] not in screens:
+        raise StudyError(source, "screening.plan", f"must name a screening plan (two-level or definitive "
+                         f"screening). Screening plans: {screens}.")
+    surrogate = {"kind": "polynomial", "terms": "screening", "selection": "backward", "q2_threshold": 0.5,
+                 "folds": 5, "transform": "auto", **(data.get("surrogate") or {})}
+    calibration = _check_calibration(source, data.get("calibration") or {}, responses, scene)
+    _check_report(reader, data.get("report") or {}, responses, factor_names, conditions)
+    if study_dir is None:
+        study_dir = path.parent / data.get("study_dir", f"studies/{data['name']}")
+    return Study(path, data["name"], scene, fidelity, fixed, factors, conditions, list(responses), plans,
+                 int(data.get("replicates", 1)), int(data.get("seed", 0)), executor, targets,
+                 Path(study_dir).resolve(), screening, surrogate, calibration, data,
+                 int(data.get("design_seeds", 1)))
+
+
+def _scenes_of(source: str, data: dict) -> tuple[SceneDeclaration, dict[str, SceneDeclaration]]:
+    """The study's scene and every scene its conditions name, by name."""
     scene = load_scene(data["scene"], source=source)
     scenes = {scene.name: scene}
     for i, c in enumerate(data.get("conditions") or []):
@@ -206,31 +246,46 @@ def load_study(path: str | os.PathLike, study_dir: str | os.PathLike | None = No
                 scenes[c["scene"]] = load_scene(c["scene"], source=source)
             except StudyError as exc:
                 raise StudyError(source, f"conditions[{i}].scene", exc.reason) from None
-    data = current_names(source, data, list(scenes.values()))
-    fidelity = data.get("fidelity", "default")
-    for s in scenes.values():
-        if fidelity not in s.fidelity:
-            raise StudyError(source, "fidelity", f"scene {s.name!r} has fidelity levels "
-                             f"{sorted(s.fidelity)}. Got {fidelity!r}.")
+    return scene, scenes
 
-    def param(name: str, key: str, among=None):
+
+@dataclass
+class _Reader:
+    """What the checks of one study file share: the file, its scene, the scenes of all its tests."""
+    path: Path
+    scene: SceneDeclaration
+    scenes: dict[str, SceneDeclaration]
+
+    @property
+    def source(self) -> str:
+        return str(self.path)
+
+    def param(self, name: str, key: str, among=None):
         """The parameter ``name`` of every scene in ``among`` (default: the study's own scene)."""
         found = None
-        for s in among or [scene]:
+        for s in among or [self.scene]:
             if name not in s.parameters:
-                raise StudyError(source, key, f"{name!r} is not a parameter of scene {s.name!r}. "
+                raise StudyError(self.source, key, f"{name!r} is not a parameter of scene {s.name!r}. "
                                  f"Known: {', '.join(sorted(s.parameters))}.")
             found = found or s.parameters[name]
         return found
 
+
+def _fixed_values(r: _Reader, data: dict) -> dict:
+    """``fixed``, each value checked by the scenes that have the parameter (one of them must)."""
     fixed = {}
     for name, value in (data.get("fixed") or {}).items():
-        having = [s for s in scenes.values() if name in s.parameters]
+        having = [s for s in r.scenes.values() if name in s.parameters]
         for s in having:
-            fixed[name] = s.parameters[name].check(value, source, f"fixed.{name}", path.parent)
+            fixed[name] = s.parameters[name].check(value, r.source, f"fixed.{name}", r.path.parent)
         if not having:
-            param(name, f"fixed.{name}")
+            r.param(name, f"fixed.{name}")
+    return fixed
 
+
+def _factors(r: _Reader, data: dict, fixed: dict) -> list[Factor]:
+    """The factors, each a numeric parameter of every test's scene, in its SI unit, low below high."""
+    source = r.source
     if "material" not in data:
         for key in ("factors", "plans"):
             if key not in data:
@@ -242,7 +297,7 @@ def load_study(path: str | os.PathLike, study_dir: str | os.PathLike | None = No
     factors: list[Factor] = []
     for i, f in enumerate(data.get("factors") or []):
         key = f"factors[{i}]"
-        p = param(f["name"], key + ".name", scenes.values())  # a factor is shared by every test of the study
+        p = r.param(f["name"], key + ".name", r.scenes.values())  # a factor is shared by every test of the study
         if not p.numeric:
             raise StudyError(source, key + ".name", f"{f['name']!r} is a {p.kind}, not a number: it can be fixed or "
                              "a condition, not a factor.")
@@ -260,70 +315,60 @@ def load_study(path: str | os.PathLike, study_dir: str | os.PathLike | None = No
         if f.get("log") and low <= 0:
             raise StudyError(source, key + ".log", f"a log-scaled factor needs low > 0. Got low={f['low']!r}.")
         factors.append(Factor(f["name"], float(low), float(high), f["unit"], bool(f.get("log", False))))
-    factor_names = {f.name for f in factors}
-    if "material" in data:
-        _take_material(source, path.parent, data["material"], scenes, fidelity, fixed, factor_names)
+    return factors
 
+
+def _conditions(r: _Reader, data: dict, factor_names: set[str]) -> list[Condition]:
+    """The conditions (one unnamed when none is given), each with the values its own scene takes."""
     conditions: list[Condition] = []
     for i, c in enumerate(data.get("conditions") or [{}]):
         key = f"conditions[{i}]"
         values = {}
-        own = scenes[c.get("scene", scene.name)]
+        own = r.scenes[c.get("scene", r.scene.name)]
         for name, value in c.items():
             if name in ("name", "holdout", "scene"):
                 continue
-            p = param(name, f"{key}.{name}", [own])
+            p = r.param(name, f"{key}.{name}", [own])
             if name in factor_names:
-                raise StudyError(source, f"{key}.{name}", f"{name!r} is a factor and cannot also be a condition.")
-            values[name] = p.check(value, source, f"{key}.{name}", path.parent)
+                raise StudyError(r.source, f"{key}.{name}", f"{name!r} is a factor and cannot also be a condition.")
+            values[name] = p.check(value, r.source, f"{key}.{name}", r.path.parent)
         cname = c.get("name", f"c{i}")
         if any(x.name == cname for x in conditions):
-            raise StudyError(source, key + ".name", f"condition name {cname!r} is used twice.")
-        conditions.append(Condition(cname, values, bool(c.get("holdout", False)), None if own is scene else own))
+            raise StudyError(r.source, key + ".name", f"condition name {cname!r} is used twice.")
+        conditions.append(Condition(cname, values, bool(c.get("holdout", False)), None if own is r.scene else own))
     if conditions and all(c.holdout for c in conditions):
-        raise StudyError(source, "conditions", "every condition is held out: the design needs at least one.")
+        raise StudyError(r.source, "conditions", "every condition is held out: the design needs at least one.")
+    return conditions
 
-    measured = {r: d for s in scenes.values() for r, d in s.responses.items()}
+
+def _responses(r: _Reader, data: dict) -> list[str]:
+    """The responses the study keeps (default: all its scenes measure), each measured by one of them."""
+    measured = {name: d for s in r.scenes.values() for name, d in s.responses.items()}
     responses = data.get("responses") or sorted(measured)
-    for i, r in enumerate(responses):
-        if r not in measured:
-            names = " or ".join(repr(s) for s in scenes)
-            raise StudyError(source, f"responses[{i}]", f"{r!r} is not a response of scene {names}. "
+    for i, name in enumerate(responses):
+        if name not in measured:
+            names = " or ".join(repr(s) for s in r.scenes)
+            raise StudyError(r.source, f"responses[{i}]", f"{name!r} is not a response of scene {names}. "
                              f"Known: {', '.join(sorted(measured))}.")
+    return responses
 
-    plans = _check_plans(source, data.get("plans") or [], [f.name for f in factors])
-    executor = check_executor(data.get("executor") or {})
-    targets = [target for i, t in enumerate(data.get("targets") or [])
-               for target in load_targets(source, path.parent, i, t, responses, conditions, scene)]
-    if targets and not any(t.calibrate for t in targets):
-        raise StudyError(source, "targets", "every target has 'calibrate: false': at least one must be calibrated on.")
-    screening = {"plan": None, "level": 0.95, "min_active": 2, **(data.get("screening") or {})}
-    screens = [p["name"] for p in plans if is_screening(p)]
-    if screening["plan"] is not None and screening["plan"] not in screens:
-        raise StudyError(source, "screening.plan", f"must name a screening plan (two-level or definitive "
-                         f"screening). Screening plans: {screens}.")
-    surrogate = {"kind": "polynomial", "terms": "screening", "selection": "backward", "q2_threshold": 0.5,
-                 "folds": 5, "transform": "auto", **(data.get("surrogate") or {})}
-    calibration = _check_calibration(source, data.get("calibration") or {}, responses, scene)
-    for section, specs in (data.get("report") or {}).items():  # names in a report section must exist
+
+def _check_report(r: _Reader, report: dict, responses: list[str], factor_names: set[str],
+                  conditions: list[Condition]) -> None:
+    """The parameters and responses a report section names must exist."""
+    for section, specs in report.items():
         param_keys, response_keys = REPORT_KEYS[section]
         for i, spec in enumerate(specs if isinstance(specs, list) else [specs]):
             where = f"report.{section}" + (f"[{i}]" if isinstance(specs, list) else "")
             for key in param_keys:
                 if key in spec:
-                    param(spec[key], f"{where}.{key}")
+                    r.param(spec[key], f"{where}.{key}")
             for key in response_keys:
                 if spec[key] not in responses:
-                    raise StudyError(source, f"{where}.{key}", f"{spec[key]!r} is not among the study's "
+                    raise StudyError(r.source, f"{where}.{key}", f"{spec[key]!r} is not among the study's "
                                      f"responses {responses}.")
             if section == "expectations":
-                _check_expectation(source, where, spec, factor_names, conditions)
-    if study_dir is None:
-        study_dir = path.parent / data.get("study_dir", f"studies/{data['name']}")
-    return Study(path, data["name"], scene, fidelity, fixed, factors, conditions, list(responses), plans,
-                 int(data.get("replicates", 1)), int(data.get("seed", 0)), executor, targets,
-                 Path(study_dir).resolve(), screening, surrogate, calibration, data,
-                 int(data.get("design_seeds", 1)))
+                _check_expectation(r.source, where, spec, factor_names, conditions)
 
 
 def _aliases(scenes: list[SceneDeclaration]) -> dict[str, Alias]:
