@@ -98,6 +98,17 @@ def render(data: dict) -> None:
              "Generated from `bench/results/twin_experiment.json` by the benchmark. The lab is YADE at hidden "
              "parameters (the mean of its lab runs, Δ 5 % on every target); runs count every YADE run of the "
              "study (design, screening, sequential rounds, verification), not the lab's.", ""]
+    groups: dict = {}
+    for rec in data["twins"]:
+        groups.setdefault((rec["fidelity"], rec["case"]), []).append(rec)
+    lines += ["| fidelity | factors | design seeds | runs (goal) | congruent | largest recovery error per factor |",
+              "|---|---|---|---|---|---|"]
+    for (fidelity, case), recs in sorted(groups.items()):
+        runs = sorted(r["runs"] for r in recs)
+        worst = ", ".join(f"{f} {max(abs(r['recovered'][f]['error']) for r in recs):.1%}" for f in recs[0]["recovered"])
+        lines.append(f"| {fidelity} | {case} | {len(recs)} | {runs[0]}-{runs[-1]}, median {float(np.median(runs)):g} "
+                     f"({recs[0]['goal_runs']}) | {sum(r['congruent'] for r in recs)} of {len(recs)} | {worst} |")
+    lines.append("")
     for rec in sorted(data["twins"], key=lambda r: (r["fidelity"], r["case"], r["design_seed"])):
         errors = ", ".join(f"{f} {v['error']:+.1%}" for f, v in rec["recovered"].items())
         eps = ", ".join(f"{k} {v['eps']:.3f}" for k, v in rec["verified"].items())
