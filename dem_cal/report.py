@@ -538,7 +538,18 @@ def report(study: Study) -> Path:
         plans = store.plans()
     stages = [n for n, a in (("screen", screen), ("fit", fitted), ("calibrate", cal), ("validate", val)) if a]
     frame = results_frame(study)
-    sections = []
+    sections = [_design_section(study, frame, plans), _screening_section(figs, screen),
+                *_table_sections(figs, study, frame, tables), _surrogate_section(figs, study, fitted),
+                _calibration_section(figs, study, cal), _verification_section(figs, study, frame, val)]
+    path = folder / "report.html"
+    path.write_text(_TEMPLATES.get_template("report.html.j2").render(
+        title=f"dem-cal report: {study.name}", scenes=", ".join(s.name for s in study.scenes),
+        fidelity=study.fidelity, jobs=len(frame), finished=int((frame.status == "ok").sum()) if len(frame) else 0,
+        summary=_summary(study, cal, val, stages), sections=sections))
+    return path
+
+
+def _design_section(study: Study, frame: pd.DataFrame, plans: list[dict]) -> dict:
     design = [_table(pd.DataFrame([{"plan": p["plan"], "family": p["family"], "factors": ", ".join(p["factors"]),
                                     "runs": int((frame.plan == p["plan"]).sum()) if len(frame) else 0}
                                    for p in plans]))]
@@ -546,13 +557,21 @@ def report(study: Study) -> Path:
         cols = ["plan", "point", "point_kind", "condition", "replicate", "status", "failure_class"] + \
                [f.name for f in study.factors] + study.responses + ["wall_time_s"]
         design.append(_table(_in_units(study, frame[cols]), folded=f"all {len(frame)} jobs"))
-    sections.append({"title": "Design and responses", "blocks": design})
+    return {"title": "Design and responses", "blocks": design}
+
+
+def _screening_section(figs: _Figures, screen: dict | None) -> dict:
     blocks = []
     if screen:
         _effects(figs, screen)
         blocks = figs.take() + [_table(pd.DataFrame([{"response": r, "active factors": ", ".join(v["active"])}
                                                      for r, v in screen["responses"].items()]))]
-    sections.append({"title": "Screening", "blocks": blocks or [_text("not run (dem-cal screen)")]})
+    return {"title": "Screening", "blocks": blocks or [_text("not run (dem-cal screen)")]}
+
+
+def _table_sections(figs: _Figures, study: Study, frame: pd.DataFrame, tables: dict) -> list[dict]:
+    """The scene-specific tables the study's report section asks for, as the tabulate stage stored them."""
+    sections = []
     extra = study.raw.get("report") or {}
     for key, title in (("beverloo", "Beverloo"), ("expectations", "Expectations"), ("size_effect", "Size effect")):
         if not extra.get(key):
@@ -564,71 +583,73 @@ def report(study: Study) -> Path:
         blocks = (_beverloo(figs, table) if key == "beverloo" else _size_effect(figs, study, table)
                   if key == "size_effect" else _expectations(figs, study, frame, table))
         sections.append({"title": title, "blocks": blocks})
-    blocks = [_text("not run (dem-cal fit)")]
-    if fitted:
-        quality = pd.DataFrame([{"model": k, "runs": m["runs"], "terms": len(m.get("terms", [])) or None,
-                                 "fitted on": {"log": "ln y", "none": "y"}.get(m.get("transform"), "y"),
-                                 "R2": m.get("r2"), "adj R2": m.get("adj_r2"), "Q2": m.get("q2"),
-                                 "RMSE": m.get("rmse"), "CV RMSE": m.get("cv_rmse"),
-                                 "Kriging Q2": m.get("kriging_q2"),
-                                 "lack-of-fit p": (m.get("lack_of_fit") or {}).get("p_value"),
-                                 "run scatter (pure error, dof)": _pure_error_text(m)}
-                                for k, m in fitted["models"].items()])
-        blocks = [_table(quality)]
-        sobol = pd.DataFrame([{"model": k, **{f"S1 {f}": v for f, v in m["sobol"].get("S1", {}).items()},
-                               **{f"ST {f}": v for f, v in m["sobol"].get("ST", {}).items()}}
-                              for k, m in fitted["models"].items() if "sobol" in m])
-        if len(sobol):
-            blocks += [_text("Sobol indices on the surrogates (SALib, coded box): first order S1, total ST"),
-                       _table(sobol)]
-        keys = [k for k in fitted["models"] if any(k.startswith(t.response + "@") for t in study.targets)] or \
-            list(fitted["models"])[:3]
-        _parity(figs, study, fitted, keys)
-        blocks += figs.take()
-    sections.append({"title": "Surrogates", "blocks": blocks})
-    blocks = [_text("not run (dem-cal calibrate)")]
-    if cal:
-        _congruence_map(figs, study, cal)
-        _fronts(figs, cal)
-        picks = pd.DataFrame([{"pick": k, "f1": p["f1"], "P(congruent)": p["probability"], **p["natural"],
-                               **p["predicted"]} for k, p in cal["picks"].items()])
-        ident = cal["identifiability"]
-        blocks = figs.take() + [_table(_in_units(study, picks)),
-                                _text(f"Identifiability: {ident['words']}. Local sensitivity at the robust pick: "
-                                      f"rank {ident['rank']} of {len(cal['factors'])}, condition number "
-                                      f"{ident['condition']:.3g}; {ident['congruent_share']:.1%} of "
-                                      f"{ident['sampled']} sampled points meet every target on the surrogates."),
-                                _table(pd.DataFrame([{"factor": n, "share of its range the congruent set spans": v,
-                                                      "pinned": n in ident["pinned"]}
-                                                     for n, v in ident["span"].items()]))]
-    sections.append({"title": "Calibration", "blocks": blocks})
-    blocks = [_text("not run (dem-cal validate)")]
-    if val:
-        _verification(figs, study, val)
-        _predicted_measured(figs, study, val)
-        checked = frame[(frame.plan == VALIDATE_PLAN) & (frame.status == "ok")]
-        _curves(figs, study, checked, "Series of the verification runs")
-        _snapshots(figs, study, checked)
-        if len(checked):
-            _maps(figs, study, checked.iloc[0])
-        blocks = figs.take()
-        if val.get("rounds"):
-            blocks += [_text(f"Sequential rounds: {len(val['rounds'])}, {val['round_runs']} runs"),
-                       _table(pd.DataFrame([{"round": r["round"], "points": r["points"], "runs": r["runs"],
-                                             **{f"P {k}": v for k, v in r["probability"].items()},
-                                             **{f"congruent {k}": v for k, v in r["congruent"].items()}}
-                                            for r in val["rounds"]]))]
-        verdict = ", ".join(f"{k}: {'congruent' if v else 'NOT congruent'}" for k, v in val["congruent"].items())
-        blocks.append(_text(f"Pragmatic congruence |y_ref - y_sim| <= Delta (calibration targets): {verdict}"))
-        for pick, res in val["points"].items():
-            held = res.get("held_out_congruent") or {}
-            if held:
-                blocks.append(_text(f"Held-out predictions ({pick}): {sum(held.values())} of {len(held)} "
-                                    "congruent: " + ", ".join(f"{k} {'yes' if v else 'no'}" for k, v in held.items())))
-    sections.append({"title": "Verification", "blocks": blocks})
-    path = folder / "report.html"
-    path.write_text(_TEMPLATES.get_template("report.html.j2").render(
-        title=f"dem-cal report: {study.name}", scenes=", ".join(s.name for s in study.scenes),
-        fidelity=study.fidelity, jobs=len(frame), finished=int((frame.status == "ok").sum()) if len(frame) else 0,
-        summary=_summary(study, cal, val, stages), sections=sections))
-    return path
+    return sections
+
+
+def _surrogate_section(figs: _Figures, study: Study, fitted: dict | None) -> dict:
+    if not fitted:
+        return {"title": "Surrogates", "blocks": [_text("not run (dem-cal fit)")]}
+    quality = pd.DataFrame([{"model": k, "runs": m["runs"], "terms": len(m.get("terms", [])) or None,
+                             "fitted on": {"log": "ln y", "none": "y"}.get(m.get("transform"), "y"),
+                             "R2": m.get("r2"), "adj R2": m.get("adj_r2"), "Q2": m.get("q2"),
+                             "RMSE": m.get("rmse"), "CV RMSE": m.get("cv_rmse"),
+                             "Kriging Q2": m.get("kriging_q2"),
+                             "lack-of-fit p": (m.get("lack_of_fit") or {}).get("p_value"),
+                             "run scatter (pure error, dof)": _pure_error_text(m)}
+                            for k, m in fitted["models"].items()])
+    blocks = [_table(quality)]
+    sobol = pd.DataFrame([{"model": k, **{f"S1 {f}": v for f, v in m["sobol"].get("S1", {}).items()},
+                           **{f"ST {f}": v for f, v in m["sobol"].get("ST", {}).items()}}
+                          for k, m in fitted["models"].items() if "sobol" in m])
+    if len(sobol):
+        blocks += [_text("Sobol indices on the surrogates (SALib, coded box): first order S1, total ST"),
+                   _table(sobol)]
+    keys = [k for k in fitted["models"] if any(k.startswith(t.response + "@") for t in study.targets)] or \
+        list(fitted["models"])[:3]
+    _parity(figs, study, fitted, keys)
+    return {"title": "Surrogates", "blocks": blocks + figs.take()}
+
+
+def _calibration_section(figs: _Figures, study: Study, cal: dict | None) -> dict:
+    if not cal:
+        return {"title": "Calibration", "blocks": [_text("not run (dem-cal calibrate)")]}
+    _congruence_map(figs, study, cal)
+    _fronts(figs, cal)
+    picks = pd.DataFrame([{"pick": k, "f1": p["f1"], "P(congruent)": p["probability"], **p["natural"],
+                           **p["predicted"]} for k, p in cal["picks"].items()])
+    ident = cal["identifiability"]
+    return {"title": "Calibration", "blocks": figs.take() + [
+        _table(_in_units(study, picks)),
+        _text(f"Identifiability: {ident['words']}. Local sensitivity at the robust pick: "
+              f"rank {ident['rank']} of {len(cal['factors'])}, condition number "
+              f"{ident['condition']:.3g}; {ident['congruent_share']:.1%} of "
+              f"{ident['sampled']} sampled points meet every target on the surrogates."),
+        _table(pd.DataFrame([{"factor": n, "share of its range the congruent set spans": v,
+                              "pinned": n in ident["pinned"]} for n, v in ident["span"].items()]))]}
+
+
+def _verification_section(figs: _Figures, study: Study, frame: pd.DataFrame, val: dict | None) -> dict:
+    if not val:
+        return {"title": "Verification", "blocks": [_text("not run (dem-cal validate)")]}
+    _verification(figs, study, val)
+    _predicted_measured(figs, study, val)
+    checked = frame[(frame.plan == VALIDATE_PLAN) & (frame.status == "ok")]
+    _curves(figs, study, checked, "Series of the verification runs")
+    _snapshots(figs, study, checked)
+    if len(checked):
+        _maps(figs, study, checked.iloc[0])
+    blocks = figs.take()
+    if val.get("rounds"):
+        blocks += [_text(f"Sequential rounds: {len(val['rounds'])}, {val['round_runs']} runs"),
+                   _table(pd.DataFrame([{"round": r["round"], "points": r["points"], "runs": r["runs"],
+                                         **{f"P {k}": v for k, v in r["probability"].items()},
+                                         **{f"congruent {k}": v for k, v in r["congruent"].items()}}
+                                        for r in val["rounds"]]))]
+    verdict = ", ".join(f"{k}: {'congruent' if v else 'NOT congruent'}" for k, v in val["congruent"].items())
+    blocks.append(_text(f"Pragmatic congruence |y_ref - y_sim| <= Delta (calibration targets): {verdict}"))
+    for pick, res in val["points"].items():
+        held = res.get("held_out_congruent") or {}
+        if held:
+            blocks.append(_text(f"Held-out predictions ({pick}): {sum(held.values())} of {len(held)} "
+                                "congruent: " + ", ".join(f"{k} {'yes' if v else 'no'}" for k, v in held.items())))
+    return {"title": "Verification", "blocks": blocks}
