@@ -86,8 +86,9 @@ def twin(case: int, design_seed: int, fidelity: str, lab: dict, replicates: int,
             "runs": int(counts.get("ok", 0) + counts.get("failed", 0)), "failed_runs": int(counts.get("failed", 0)),
             "lab_runs": len(next(iter(lab.values()))), "congruent": bool(pick["congruent"]), "rounds": len(val.get("rounds", [])),
             "lab": {t: {"mean": float(np.mean(v)), "runs": v} for t, v in lab.items()},
-            "verified": {k: {"y_sim_mean": c["y_sim_mean"], "y_ref": c["y_ref"], "eps": c["eps"]}
-                         for k, c in pick["checks"].items()},
+            "verified": {k: {"y_sim_mean": c["y_sim_mean"], "y_ref": c["y_ref"], "eps": c["eps"],
+                             "predicted": c["predicted"]} for k, c in pick["checks"].items()},
+            "q2": {k: m["q2"] for k, m in out["fit"]["models"].items()},  # the surrogates the pick rests on
             "recovered": recovered, "pinned": ident["pinned"], "free": ident["free"], "words": ident["words"],
             "wall_s": time.perf_counter() - t0}
 
@@ -112,14 +113,18 @@ def render(data: dict) -> None:
     for rec in sorted(data["twins"], key=lambda r: (r["fidelity"], r["case"], r["design_seed"])):
         errors = ", ".join(f"{f} {v['error']:+.1%}" for f, v in rec["recovered"].items())
         eps = ", ".join(f"{k} {v['eps']:.3f}" for k, v in rec["verified"].items())
+        q2 = ", ".join(f"{k} {v:.2f}" for k, v in rec.get("q2", {}).items())
+        predicted = ", ".join(f"{k} {v['predicted']:.4g}" for k, v in rec["verified"].items() if "predicted" in v)
+        wall = (f"{rec['wall_s'] / 60:.1f} min of study (the case's lab runs, shared by its design seeds, "
+                f"{rec['lab_wall_s'] / 60:.1f} min)" if "lab_wall_s" in rec
+                else f"{rec['wall_s'] / 60:.1f} min with the lab runs")
         lines += [f"- **{rec['case']} factors, design seed {rec['design_seed']}** ({rec['fidelity']}, "
                   f"{rec['date']}, commit `{rec['commit']}`): {rec['runs']} runs (goal {rec['goal_runs']}), "
                   f"{rec['rounds']} sequential round(s), {'congruent' if rec['congruent'] else 'NOT congruent'} "
                   f"(eps of the verified mean: {eps}); "
                   f"recovered {errors}; pinned: {', '.join(rec['pinned']) or 'none'}; "
-                  + (f"{rec['wall_s'] / 60:.1f} min of study (the case's lab runs, shared by its design seeds, "
-                        f"{rec['lab_wall_s'] / 60:.1f} min)"
-                     if "lab_wall_s" in rec else f"{rec['wall_s'] / 60:.1f} min with the lab runs")]
+                  + (f"surrogates' Q2: {q2}; " if q2 else "")
+                  + (f"predicted at the pick: {predicted}; " if predicted else "") + wall]
     PAGE.write_text("\n".join(lines) + "\n")
 
 
