@@ -578,9 +578,14 @@ def load_responses(m, t, steady, cycles, k, p):
     }
 
 
+def sizes_and_masses(pieces):
+    """(sizes, masses) of discharged pieces (time, mass, size, bonded) as arrays."""
+    return np.array([x[2] for x in pieces]), np.array([x[1] for x in pieces])
+
+
 def product_responses(pieces, css_m):
     """P50, P80, the share finer than the CSS and the share still bonded, by mass of the discharged pieces."""
-    sizes, masses = np.array([x[2] for x in pieces]), np.array([x[1] for x in pieces])
+    sizes, masses = sizes_and_masses(pieces)
     bonded = np.array([x[3] for x in pieces], bool)
     share = (lambda mask: float(masses[mask].sum() / masses.sum())) if len(masses) else (lambda mask: float("nan"))
     return {"product_p50_m": cc.mass_percentile(sizes, masses, 0.5), "product_p80_m": cc.mass_percentile(sizes, masses, 0.8),
@@ -599,7 +604,7 @@ def gap_responses(k, kin):
 
 def product_series(ctx, run, pieces, p):
     """The product's passing curve, every discharged piece (runs can be pooled into one product)."""
-    sizes, masses = np.array([x[2] for x in pieces]), np.array([x[1] for x in pieces])
+    sizes, masses = sizes_and_masses(pieces)
     sieves = np.geomspace(max(p["sphere_radius_m"], 1e-4), 2 * p["size_m"] * (1 + p["size_spread"]), 12)
     passing = [float(masses[sizes <= s].sum() / masses.sum()) if len(masses) else float("nan") for s in sieves]
     ctx.add_series("product_psd", ["sieve_m", "passing"], list(zip(sieves.tolist(), passing)))

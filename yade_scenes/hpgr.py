@@ -474,13 +474,14 @@ def pressure_series(ctx, maps):
 def roll_responses(roll, steady, m):
     """The gap, the bed's force on the floating roll, the drive torques and the power over the steady window."""
     gap = roll["gap_m"][steady]
+    gap_mean, gap_std = float(gap.mean()), float(gap.std())
     torque_fixed, torque_floating = roll["drive_torque_fixed_Nm"][steady], roll["drive_torque_floating_Nm"][steady]
     power_samples = (torque_fixed + torque_floating) * m.omega  # both rolls at omega, sample by sample
     force = float(roll["particle_force_N"][steady].mean())  # particle force on the floating roll, full machine (N)
     return {
-        "working_gap_m": float(gap.mean()),
-        "working_gap_std_m": float(gap.std()),
-        "steady_gap_time_s": steady_gap_time(roll["time_s"], roll["gap_m"], float(gap.mean()), float(gap.std())),
+        "working_gap_m": gap_mean,
+        "working_gap_std_m": gap_std,
+        "steady_gap_time_s": steady_gap_time(roll["time_s"], roll["gap_m"], gap_mean, gap_std),
         "pressing_force_N": force,
         "specific_pressing_force_Pa": force / (2 * m.R * m.b),
         "hydraulic_force_N": float(roll["hydraulic_force_N"][steady].mean()),
