@@ -60,6 +60,37 @@ def test_principal_dimensions_do_not_depend_on_orientation():
     assert mp.principal_dimensions(centres @ rot.T, radii) == pytest.approx(mp.principal_dimensions(centres, radii))
 
 
+def box_mesh(a, b, c):
+    """Closed triangle mesh of an a x b x c box centred on the origin, faces wound outwards."""
+    x = np.array([[sx * a, sy * b, sz * c] for sx in (-0.5, 0.5) for sy in (-0.5, 0.5) for sz in (-0.5, 0.5)])
+    from scipy.spatial import ConvexHull
+
+    hull = ConvexHull(x)
+    tri = x[hull.simplices]
+    outward = np.einsum("ij,ij->i", np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), tri.mean(axis=1)) > 0
+    tri[~outward] = tri[~outward][:, ::-1]
+    return tri
+
+
+def test_a_rock_is_laid_on_its_most_stable_face_whatever_its_orientation():
+    ct = mp.clump_templates
+    box = box_mesh(3.0, 2.0, 1.0) + np.array([5.0, -2.0, 7.0])
+    assert ct.mesh_centroid(box) == pytest.approx([5.0, -2.0, 7.0])
+    assert ct.mesh_volume(box) == pytest.approx(6.0)
+    rng = np.random.default_rng(4)
+    for _ in range(20):  # standing on end or on a side, it ends lying flat: its height is its thinnest extent
+        turned = box @ ct.random_rotation(rng).T
+        laid = turned @ ct.resting_rotation(turned).T
+        assert np.ptp(laid[:, :, 2]) == pytest.approx(1.0, abs=1e-9)
+    # a generated rock: lying on that face its centre is lower than on any other face of its hull
+    rock = ct.random_rock(11, aspect=(1.0, 0.8, 0.5))
+    laid = rock @ ct.resting_rotation(rock).T
+    height = ct.mesh_centroid(laid)[2] - laid[:, :, 2].min()
+    for _ in range(20):
+        other = rock @ ct.random_rotation(rng).T
+        assert ct.mesh_centroid(other)[2] - other[:, :, 2].min() >= height - 1e-12
+
+
 def test_bimodal_radii_hold_the_asked_volume_of_fines():
     r = mp.fraction_radii(100000, 1e-3, 0.35, 0.3, 0.0, np.random.default_rng(2))
     fine = r < 0.5e-3

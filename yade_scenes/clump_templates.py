@@ -24,7 +24,7 @@ import os
 import struct
 
 import numpy as np
-from scipy.spatial import cKDTree
+from scipy.spatial import ConvexHull, cKDTree
 
 
 def read_stl(path):
@@ -263,6 +263,37 @@ def random_rotation(rng):
     return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
                      [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
                      [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
+def mesh_centroid(triangles):
+    """Volume centroid (m) of a closed triangle mesh (signed tetrahedra from the origin)."""
+    a, b, c = triangles[:, 0], triangles[:, 1], triangles[:, 2]
+    v = np.einsum("ij,ij->i", a, np.cross(b, c))
+    return (v[:, None] * (a + b + c)).sum(axis=0) / (4.0 * v.sum())
+
+
+def rotation_between(a, b):
+    """Rotation matrix turning unit vector a onto unit vector b (Rodrigues)."""
+    v = np.cross(a, b)
+    c = float(np.dot(a, b))
+    if np.linalg.norm(v) < 1e-12:
+        return np.eye(3) if c > 0 else np.diag([1.0, -1.0, -1.0])
+    k = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
+    return np.eye(3) + k + k @ k / (1.0 + c)
+
+
+def resting_rotation(triangles):
+    """Rotation laying a closed mesh on its most stable face, turned down (-z).
+
+    That is the face of the convex hull nearest the centre of mass: the rest
+    with the lowest centre, the one a rock laid on a platen settles into (the
+    centre projects inside the nearest face of a convex body, so it is stable).
+    The smallest rotation that turns the face down keeps the mesh's spin about
+    the vertical, so a randomly oriented rock keeps a random spin.
+    """
+    hull = ConvexHull(triangles.reshape(-1, 3))
+    lowest = hull.equations[np.argmax(hull.equations[:, :3] @ mesh_centroid(triangles) + hull.equations[:, 3])]
+    return rotation_between(lowest[:3], np.array([0.0, 0.0, -1.0]))
 
 
 def random_rock(seed, subdivisions=3, roughness=0.18, aspect=(1.0, 0.8, 0.6)):

@@ -7,12 +7,14 @@ Spec sheet (``single_particle.json`` is the machine-readable copy):
   (``generated_shapes`` = 1: clump_templates.random_rock with its own seed and
   random aspect ratios, so a run samples a population of shapes) or the STL
   ``shape_stl`` (= 0), in a random orientation (seeded by the run's seed and
-  ``orientation_seed``), then turned onto its stable face of the convex hull
-  (where the centroid projects inside; the nearest to the random "down"), as a
-  rock placed on a press platen settles.  It is scaled so that its sieve size
+  ``orientation_seed``), then laid on its most stable face (the face of its
+  convex hull nearest its centre of mass), as a rock laid on a press platen
+  settles; the random orientation leaves its spin about the vertical.  On a
+  marginal face a rock stands on end and tips over under the top platen
+  (docs/scenes/single_particle.md).  It is scaled so that its sieve size
   (meta_particles.sieve_size) is ``size_m``, with mass ``density_kg_m3`` times
   its volume, shared by the fraction spheres.
-* Bonds: JCFpm, inside the rock only; strengths ``bond_tensile_strength_Pa``
+* Bonds: ``bond_model`` (the moment bond or JCFpm, bonds.py), inside the rock only; strengths ``bond_tensile_strength_Pa``
   and ``bond_shear_ratio`` times it (stresses on pi min(R1,R2)^2), scaled per bond
   by a factor of mean 1 and coefficient of variation ``bond_strength_cv`` from
   the ``bond_strength_distribution`` (equal, weibull, normal).
@@ -50,7 +52,6 @@ import scene_kit  # noqa: E402
 from scene_kit import O, SceneFailure  # noqa: E402
 
 import numpy as np  # noqa: E402
-from scipy.spatial import ConvexHull  # noqa: E402
 from yade import utils  # noqa: E402
 from yade.wrapper import (  # noqa: E402
     Bo1_Wall_Aabb, ForceResetter, FrictMat, Ig2_Wall_Sphere_ScGeom, InsertionSortCollider, InteractionLoop,
@@ -68,40 +69,6 @@ SPLIT_MAX_BROKEN = 0.2  # a rock "splits" when two major fragments appear before
 SIEVES_RELATIVE = (0.05, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.2)  # x size_m
 
 
-def rotation_between(a, b):
-    """Rotation matrix turning unit vector a onto unit vector b (Rodrigues)."""
-    v = np.cross(a, b)
-    c = float(np.dot(a, b))
-    if np.linalg.norm(v) < 1e-12:
-        return np.eye(3) if c > 0 else np.diag([1.0, -1.0, -1.0])
-    k = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
-    return np.eye(3) + k + k @ k / (1.0 + c)
-
-
-def resting_rotation(points, centroid):
-    """Rotation putting the body on its stable hull face nearest to "down" (-z) in its current orientation.
-
-    A face is stable when the centroid projects inside it.
-    """
-    hull = ConvexHull(points)
-    down = np.array([0.0, 0.0, -1.0])
-    best, best_dot = None, -2.0
-    for simplex, eq in zip(hull.simplices, hull.equations):
-        n = eq[:3]
-        a, b, c = points[simplex]
-        p = centroid - (np.dot(n, centroid) + eq[3]) * n
-        v0, v1, v2 = b - a, c - a, p - a
-        d00, d01, d11, d20, d21 = v0 @ v0, v0 @ v1, v1 @ v1, v2 @ v0, v2 @ v1
-        den = d00 * d11 - d01 * d01
-        if den <= 0:
-            continue
-        u = (d11 * d20 - d01 * d21) / den
-        w = (d00 * d21 - d01 * d20) / den
-        if u >= 0 and w >= 0 and u + w <= 1 and n @ down > best_dot:
-            best, best_dot = n, n @ down
-    return rotation_between(best, down) if best is not None else np.eye(3)
-
-
 def rock_surface(p, seed, rng):
     """Triangles (m) of one rock: shaped, randomly oriented, resting on z = 0, sieve size ``size_m``."""
     if p["generated_shapes"]:
@@ -110,8 +77,7 @@ def rock_surface(p, seed, rng):
         tri = clump_templates.read_stl(p["shape_stl"])
     tri = tri - tri.reshape(-1, 3).mean(axis=0)
     tri = tri @ clump_templates.random_rotation(rng).T
-    verts = tri.reshape(-1, 3)
-    tri = tri @ resting_rotation(verts, verts.mean(axis=0)).T
+    tri = tri @ clump_templates.resting_rotation(tri).T
     verts = tri.reshape(-1, 3)
     dims = meta_particles.principal_dimensions(verts, np.zeros(len(verts)))
     tri = tri * (p["size_m"] / meta_particles.sieve_size(dims))
