@@ -1,7 +1,7 @@
 # Single-particle compression of copper ore (Kumar 2014, UBC; 30 rocks per size class, force at
 # first breakage; lab_data/kumar2014_single_particle_summary.csv from the per-rock file).
 # Calibrates the bond tensile strength, its scatter between bonds and the contact modulus so that
-# the median break force and its scatter (sd of ln F) match the lab in two size classes at once.
+# the median break force matches the lab in two size classes at once.
 # Each design point crushes six generated rocks per size class; the responses are statistics
 # over them.  The rocks are bonded with the moment-carrying bond (docs/bond_models.md), the
 # model that lets a rock split into fragments.  Coarse resolution (1 mm fraction spheres: ~60 in a 10 mm rock, ~300 in a 17 mm
@@ -51,7 +51,7 @@ report: {size_effect: {size: size_m, response: median_break_force_N}}
 targets:
   - {response: median_break_force_N, file: ../lab_data/kumar2014_single_particle_summary.csv,
      per_condition: size_class, column: median_break_force_N, scatter_column: median_break_force_se_N, unit: N}
-  # the scatter only in the larger class: in the small one (about 60 spheres a rock) the sd of ln F
-  # over six rocks is mostly sampling noise (its surrogate's Q^2 was 0.20, below the 0.3 gate)
-  - {response: break_force_log_std, condition: cu_16-19, file: ../lab_data/kumar2014_single_particle_summary.csv,
-     where: {size_class: cu_16-19}, column: break_force_log_std, scatter_column: break_force_log_std_se, unit: "-"}
+  # No target on the scatter (break_force_log_std): with the rocks laid on their most stable face the
+  # sd of ln F over six rocks is sampling noise in both classes (surrogate Q^2 -0.16 at 16-19 mm and
+  # 0.29 at 9.5-11.2 mm, below the 0.3 gate; docs/validation/single_particle_kumar.md), so the two
+  # medians are calibrated and bond_strength_cv is left for the identifiability report to judge.

@@ -251,8 +251,7 @@ def test_the_kumar_example_loads_with_one_target_per_size_class():
     by = {(t.response, t.condition): t for t in study.targets}
     f = by[("median_break_force_N", "cu_16-19")]
     assert f.values_si == (4777.9,) and f.tolerance == pytest.approx(2 * 372.0)  # Delta = 2 x SE of the median
-    assert by[("break_force_log_std", "cu_16-19")].values_si == (0.2642,)
-    assert ("break_force_log_std", "cu_9.5-11.2") not in by
+    assert sorted(by) == [("median_break_force_N", "cu_16-19"), ("median_break_force_N", "cu_9.5-11.2")]
     assert study.fixed["bond_strength_distribution"] == "weibull"
 
 
