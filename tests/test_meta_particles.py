@@ -8,6 +8,7 @@ import sys
 
 import numpy as np
 import pytest
+from scipy.spatial import ConvexHull
 
 from conftest import ROOT, SCENES, requires_yade
 
@@ -63,8 +64,6 @@ def test_principal_dimensions_do_not_depend_on_orientation():
 def box_mesh(a, b, c):
     """Closed triangle mesh of an a x b x c box centred on the origin, faces wound outwards."""
     x = np.array([[sx * a, sy * b, sz * c] for sx in (-0.5, 0.5) for sy in (-0.5, 0.5) for sz in (-0.5, 0.5)])
-    from scipy.spatial import ConvexHull
-
     hull = ConvexHull(x)
     tri = x[hull.simplices]
     outward = np.einsum("ij,ij->i", np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), tri.mean(axis=1)) > 0
@@ -89,6 +88,9 @@ def test_a_rock_is_laid_on_its_most_stable_face_whatever_its_orientation():
     for _ in range(20):
         other = rock @ ct.random_rotation(rng).T
         assert ct.mesh_centroid(other)[2] - other[:, :, 2].min() >= height - 1e-12
+    for a in ([0.0, 0.0, 1.0], [0.6, 0.0, 0.8], [1.0, 0.0, 0.0]):  # turning a face straight up down: a half turn
+        r = ct.rotation_between(np.array(a), -np.array(a))
+        assert r @ a == pytest.approx(-np.array(a)) and r @ r.T == pytest.approx(np.eye(3))
 
 
 def test_bimodal_radii_hold_the_asked_volume_of_fines():

@@ -61,10 +61,21 @@ def write_stl(path, triangles, name="rock"):
         f.write("\n".join(lines) + "\n")
 
 
+def _tetra_volumes(triangles):
+    """Six times the signed volume of each tetrahedron (origin, triangle) of a mesh."""
+    a, b, c = triangles[:, 0], triangles[:, 1], triangles[:, 2]
+    return np.einsum("ij,ij->i", a, np.cross(b, c))
+
+
 def mesh_volume(triangles):
     """Signed volume enclosed by a closed, outward-oriented triangle mesh (divergence theorem)."""
-    a, b, c = triangles[:, 0], triangles[:, 1], triangles[:, 2]
-    return float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6.0)
+    return float(_tetra_volumes(triangles).sum() / 6.0)
+
+
+def mesh_centroid(triangles):
+    """Volume centroid (m) of a closed triangle mesh: the tetrahedra's centroids weighted by their volumes."""
+    v = _tetra_volumes(triangles)
+    return (v[:, None] * triangles.sum(axis=1)).sum(axis=0) / (4.0 * v.sum())
 
 
 def winding_number(points, triangles, chunk=128):
@@ -265,19 +276,16 @@ def random_rotation(rng):
                      [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
 
 
-def mesh_centroid(triangles):
-    """Volume centroid (m) of a closed triangle mesh (signed tetrahedra from the origin)."""
-    a, b, c = triangles[:, 0], triangles[:, 1], triangles[:, 2]
-    v = np.einsum("ij,ij->i", a, np.cross(b, c))
-    return (v[:, None] * (a + b + c)).sum(axis=0) / (4.0 * v.sum())
-
-
 def rotation_between(a, b):
     """Rotation matrix turning unit vector a onto unit vector b (Rodrigues)."""
     v = np.cross(a, b)
     c = float(np.dot(a, b))
     if np.linalg.norm(v) < 1e-12:
-        return np.eye(3) if c > 0 else np.diag([1.0, -1.0, -1.0])
+        if c > 0:
+            return np.eye(3)
+        axis = np.cross(a, [1.0, 0.0, 0.0] if abs(a[0]) < 0.9 else [0.0, 1.0, 0.0])  # any axis normal to a
+        axis /= np.linalg.norm(axis)
+        return 2.0 * np.outer(axis, axis) - np.eye(3)  # a half turn about it
     k = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
     return np.eye(3) + k + k @ k / (1.0 + c)
 
