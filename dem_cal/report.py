@@ -40,10 +40,11 @@ class _Figures:
 
     def add(self, fig, name: str, caption: str) -> None:
         buf = io.BytesIO()
-        fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
-        fig.savefig(self.folder / f"{name}.png", dpi=110, bbox_inches="tight")
+        fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")  # drawn once: the page and the file
         plt.close(fig)
-        self.parts.append({"figure": base64.b64encode(buf.getvalue()).decode(), "caption": caption, "name": name})
+        png = buf.getvalue()
+        (self.folder / f"{name}.png").write_bytes(png)
+        self.parts.append({"figure": base64.b64encode(png).decode(), "caption": caption, "name": name})
 
     def take(self) -> list[dict]:
         """The figures added since the last call, as blocks of the template."""

@@ -25,7 +25,7 @@ import numpy as np
 from scipy import stats
 from sklearn.base import BaseEstimator, RegressorMixin
 from sklearn.linear_model import LinearRegression
-from sklearn.utils.validation import check_is_fitted, check_X_y, validate_data
+from sklearn.utils.validation import check_is_fitted, check_X_y
 
 Term = tuple[int, ...]  # factor indices, repeated for powers: (0, 0) is a^2, (0, 1) is a*b, () the intercept
 
@@ -211,10 +211,20 @@ class PolynomialSurface(RegressorMixin, BaseEstimator):
         check_is_fitted(self, "coef_")
         return [name for name in self.term_names_ if name != "1"]
 
-    def predict(self, X) -> np.ndarray:
+    def _checked(self, X) -> np.ndarray:
+        """X as a float array of the fitted width: the check of scikit-learn's ``validate_data`` without its
+        cost per call (an optimiser's finite differences call ``predict`` thousands of times)."""
         check_is_fitted(self, "coef_")
-        X = validate_data(self, X, reset=False)
-        return self._back(design_matrix(X, self.terms_) @ self.coef_)
+        X = np.asarray(X, dtype=float)
+        if X.ndim != 2 or X.shape[1] != self.n_features_in_:
+            raise ValueError(f"X has shape {X.shape}, but PolynomialSurface is fitted on {self.n_features_in_} "
+                             f"factors: pass a 2-D array of {self.n_features_in_} columns.")
+        if not np.isfinite(X).all():
+            raise ValueError("X holds NaN or infinity; a prediction needs finite coded factors.")
+        return X
+
+    def predict(self, X) -> np.ndarray:
+        return self._back(design_matrix(self._checked(X), self.terms_) @ self.coef_)
 
     def predict_std(self, X, replicates: int | None = None) -> tuple[np.ndarray, np.ndarray]:
         """(mean, standard deviation) of the prediction on the model's scale (ln y with the log transform):
@@ -224,9 +234,7 @@ class PolynomialSurface(RegressorMixin, BaseEstimator):
         the pure error and the lack of fit what the residual variance holds beyond it; without, the whole
         residual variance counts as scatter.  The residual degrees of freedom (``dof_resid_``) make it a t
         variable."""
-        check_is_fitted(self, "coef_")
-        X = validate_data(self, X, reset=False)
-        A = design_matrix(X, self.terms_)
+        A = design_matrix(self._checked(X), self.terms_)
         var = self.sigma_ ** 2 * np.einsum("ij,jk,ik->i", A, self._xtx_inv, A)
         if replicates:
             if self.pure_error_dof_ >= 2:

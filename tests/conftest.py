@@ -26,6 +26,22 @@ def yade_available() -> bool:
         return False
 
 
+def cli_in_process(*args) -> subprocess.CompletedProcess:
+    """``dem-cal ARGS`` through click's test runner in this process, as a finished process would report it.
+
+    The command is the one the executable runs, without the 2-3 s a new interpreter spends importing pandas,
+    scikit-learn and matplotlib for a stage.  Tests of the executable itself (exit codes of a real process,
+    signals, locks held by another process) start one with ``DEM_CAL``."""
+    from click.testing import CliRunner
+
+    from dem_cal.cli import main
+
+    result = CliRunner().invoke(main, [str(a) for a in args])
+    if result.exception is not None and not isinstance(result.exception, SystemExit):
+        raise result.exception
+    return subprocess.CompletedProcess(list(args), result.exit_code, result.stdout, result.stderr)
+
+
 # A test that runs YADE is marked `yade` (deselect the tier with -m "not yade"); without Debian's yade
 # package it is skipped (pytest_runtest_setup).  The fault-injection scene runs without YADE.
 requires_yade = pytest.mark.yade

@@ -2,13 +2,11 @@
 checks, and the lab units of HPGR data.  Orchestration only: the fault-injection scene computes
 y = x^2 and simulates nothing."""
 import math
-import os
-import subprocess
 
 import pandas as pd
 import pytest
 
-from conftest import DEM_CAL, write_study
+from conftest import cli_in_process, write_study
 
 
 def holdout_study(**overrides) -> dict:
@@ -39,8 +37,7 @@ def test_held_out_conditions_are_predicted_not_calibrated_on(tmp_path, fault_sce
     from dem_cal.store import Store
 
     path = write_study(tmp_path, holdout_study())
-    env = {**os.environ, "DEM_CAL_SCENES_DIR": str(fault_scenes)}
-    out = subprocess.run([*DEM_CAL, "all", str(path)], capture_output=True, text=True, timeout=600, env=env)
+    out = cli_in_process("all", path)
     assert out.returncode == 0, out.stdout[-2000:] + out.stderr[-2000:]
     study = load_study(path)
     frame = results_frame(study)

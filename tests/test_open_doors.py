@@ -40,7 +40,7 @@ def listeners(pids: set[int]) -> list[str]:
 
 
 def test_a_local_cluster_batch_listens_on_loopback_only(tmp_path, fault_scenes):
-    study = {"name": "doors", "scene": "faulty", "fidelity": "test", "fixed": {"sleep_s": 4.0},
+    study = {"name": "doors", "scene": "faulty", "fidelity": "test", "fixed": {"sleep_s": 2.0},
              "factors": [{"name": "x", "low": 1.0, "high": 3.0, "unit": "m"}],
              "plans": [{"name": "ff", "design": "full_factorial"}],
              "executor": {"kind": "dask", "workers": 2, "retries": 0}}

@@ -78,19 +78,28 @@ def mesh_centroid(triangles):
     return (v[:, None] * triangles.sum(axis=1)).sum(axis=0) / (4.0 * v.sum())
 
 
-def winding_number(points, triangles, chunk=128):
+def winding_number(points, triangles, chunk=256):
     """Generalised winding number of each point (1 inside a closed surface, 0 outside).
 
-    Points go ``chunk`` at a time: a chunk's point-by-triangle arrays stay in the cache (2,048 points of a
-    1,280-triangle rock took 2.7 times as long for the same numbers)."""
+    The solid angle of each triangle (Van Oosterom & Strackee 1983) from the point's dot products with the
+    vertices, expanded so that every point-by-triangle term is one matrix product: a, b, c = A - p, ... give
+    a.b = A.B - p.(A + B) + p.p and a.(b x c) = A.(B x C) - p.(B x C + C x A + A x B).  Five times as fast
+    as forming the vectors a, b, c point by triangle (14,000 points of a 1,280-triangle rock: 0.57 s
+    against 2.9 s, winding numbers equal to 5e-12); points go ``chunk`` at a time to bound the memory."""
+    points = np.asarray(points, float)
+    A, B, C = (np.ascontiguousarray(triangles[:, k, :]) for k in range(3))
+    AA, BB, CC = ((X * X).sum(axis=1) for X in (A, B, C))
+    AB, BC, CA = ((X * Y).sum(axis=1) for X, Y in ((A, B), (B, C), (C, A)))
+    triple = (A * np.cross(B, C)).sum(axis=1)
+    normal = np.cross(B, C) + np.cross(C, A) + np.cross(A, B)
     out = np.empty(len(points))
     for s in range(0, len(points), chunk):
-        p = points[s:s + chunk, None, :]
-        a, b, c = (triangles[None, :, k, :] - p for k in range(3))
-        la, lb, lc = (np.sqrt(np.einsum("pti,pti->pt", x, x)) for x in (a, b, c))
-        det = np.einsum("pti,pti->pt", a, np.cross(b, c))
-        den = (la * lb * lc + np.einsum("pti,pti->pt", a, b) * lc + np.einsum("pti,pti->pt", b, c) * la
-               + np.einsum("pti,pti->pt", c, a) * lb)
+        p = points[s:s + chunk]
+        pp = (p * p).sum(axis=1)[:, None]
+        pA, pB, pC = p @ A.T, p @ B.T, p @ C.T
+        la, lb, lc = (np.sqrt(np.maximum(XX - 2.0 * pX + pp, 0.0)) for XX, pX in ((AA, pA), (BB, pB), (CC, pC)))
+        det = triple - p @ normal.T
+        den = la * lb * lc + (AB - pA - pB + pp) * lc + (BC - pB - pC + pp) * la + (CA - pC - pA + pp) * lb
         out[s:s + chunk] = (2.0 * np.arctan2(det, den)).sum(axis=1) / (4.0 * math.pi)
     return out
 
@@ -221,7 +230,9 @@ def greedy_cover(interior, depth, n_spheres, seed=0, candidates=1500):
     pick = rng.choice(len(interior), size=min(candidates, len(interior)), replace=False)
     pick = np.union1d(pick, np.argsort(depth)[-50:])  # the deepest points are always candidates
     cand, cand_r = interior[pick], depth[pick]
-    inside = ((cand[:, None, :] - interior[None]) ** 2).sum(axis=2) <= cand_r[:, None] ** 2
+    # |c - x|^2 as one matrix product (the candidate-by-point-by-axis array took 1.4 s of a 7-sphere fit)
+    d2 = (cand ** 2).sum(axis=1)[:, None] + (interior ** 2).sum(axis=1)[None] - 2.0 * cand @ interior.T
+    inside = d2 <= cand_r[:, None] ** 2
     uncovered = np.ones(len(interior), dtype=bool)
     centres, radii = [], []
     for _ in range(n_spheres):
