@@ -8,11 +8,11 @@ from pathlib import Path
 import pytest
 import yaml
 
-from conftest import ROOT, SCENES, requires_yade
+from conftest import ROOT, SCENES, one_yade_process
 from dem_cal.cards import CARD_FORMAT, CARD_VERSION, scene_record
 from dem_cal.scenes import load_scene
 
-pytestmark = requires_yade
+pytestmark = one_yade_process
 
 
 def card_file(folder: Path, **values) -> Path:

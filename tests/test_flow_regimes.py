@@ -7,7 +7,7 @@ import pytest
 
 from conftest import DEM_CAL, requires_yade, write_study
 
-pytestmark = requires_yade
+pytestmark = [requires_yade, pytest.mark.slow]  # a whole study on real YADE
 
 LAB = """# source: synthetic regime file for a dem-cal test (format of lab_data/README.md, not a measurement)
 regime,plane_angle_deg,mass_flow_rate_kg_s_mean,mass_flow_rate_kg_s_std,mass_flow_rate_kg_s_n,repose_angle_deg_mean,repose_angle_deg_std,repose_angle_deg_n

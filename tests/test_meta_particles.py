@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from scipy.spatial import ConvexHull
 
-from conftest import ROOT, SCENES, requires_yade
+from conftest import ROOT, SCENES, one_yade_process, requires_yade
 
 sys.path.insert(0, str(SCENES))
 import meta_particles as mp  # noqa: E402
@@ -131,7 +131,7 @@ def test_triangle_distances_inside_beyond_an_edge_and_beyond_a_corner():
     assert mp.triangle_distances(probe, a, b, c)[:, 0] == pytest.approx(brute, abs=5e-3)
 
 
-@requires_yade
+@one_yade_process
 @pytest.mark.parametrize("model", ["jcfpm", "moment"])
 def test_host_replacement_bonds_each_meta_particle_to_itself_only(tmp_path, model):
     out = subprocess.run(["/usr/bin/python3", str(ROOT / "tests" / "yade_checks" / "meta_particle_hosts.py"),
@@ -274,6 +274,7 @@ def test_choice_parameters_are_checked_and_cannot_be_factors(tmp_path):
 
 
 @requires_yade
+@pytest.mark.slow  # a whole study on real YADE
 def test_a_single_particle_study_goes_from_plan_to_a_report_with_the_size_effect(tmp_path):
     from conftest import DEM_CAL, write_study
 

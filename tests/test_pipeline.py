@@ -1,6 +1,7 @@
 """The whole method on real YADE at the test fidelity with screening: screen -> CCD on the active factors ->
-fit -> calibrate -> verification runs -> report (slow: the default tier runs the method without screening on
-two tests, tests/test_two_specimens.py; screening's mechanics on the fault scene, tests/test_cli.py)."""
+fit -> calibrate -> verification runs -> report.  Slow, with the other whole studies on real YADE
+(tests/test_two_specimens.py runs the method without screening on two tests); the default tier runs
+screening's mechanics on the fault scene (tests/test_cli.py)."""
 import json
 
 import pytest

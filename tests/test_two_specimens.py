@@ -1,7 +1,7 @@
 """One study, two tests: a Brazilian disc and a UCS cylinder share the bond factors (conditions that name
 their scene).  The study file is checked per scene; a real test-level study goes through the whole method
-(design, fit, calibration, verification of both tests at the pick, report; screening on real YADE is in the
-slow tests/test_pipeline.py)."""
+(design, fit, calibration, verification of both tests at the pick, report), in the slow tier with the other
+whole studies on real YADE (screening is tests/test_pipeline.py's)."""
 import json
 import subprocess
 
@@ -67,6 +67,7 @@ def test_a_test_that_cannot_measure_or_take_a_value_is_refused_by_name(tmp_path,
 
 
 @requires_yade
+@pytest.mark.slow
 def test_a_disc_and_a_cylinder_calibrate_together_and_both_are_verified(tmp_path):
     """The whole method on two tests: plan -> runs -> fit -> calibrate -> verification -> a sequential round
     -> report (resuming a study is tests/test_resume.py's)."""

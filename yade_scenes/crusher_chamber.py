@@ -13,6 +13,7 @@ import math
 import os
 
 import numpy as np
+from scipy.optimize import brentq  # a bracketed root in ~10 gap evaluations (bisection took 30)
 
 from clump_templates import read_stl
 
@@ -183,13 +184,9 @@ def nutation_for_throw(mantle, concave, pivot_z, throw_m):
     def excess(gamma):
         return gap_at(mantle, concave, pivot_z, gamma, 0.0, math.pi) - gap_at(mantle, concave, pivot_z, gamma, 0.0, 0.0) - throw_m
 
-    lo, hi = 0.0, 0.05
-    if excess(hi) < 0:
+    if excess(0.05) < 0:
         raise ValueError("a throw of %g m needs a nutation above 0.05 rad: check the pivot height" % throw_m)
-    for _ in range(30):
-        mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if excess(mid) < 0 else (lo, mid)
-    return 0.5 * (lo + hi)
+    return brentq(excess, 0.0, 0.05, xtol=1e-12)
 
 
 def mantle_lift_for_css(mantle, concave, pivot_z, gamma, css_m, lift_range=(-0.05, 0.05)):
@@ -204,10 +201,7 @@ def mantle_lift_for_css(mantle, concave, pivot_z, gamma, css_m, lift_range=(-0.0
     if not (css(lo) >= css_m >= css(hi)):
         raise ValueError("no mantle height in %s m gives a CSS of %g m (%.4g to %.4g m reachable)"
                          % (lift_range, css_m, css(lo), css(hi)))
-    for _ in range(30):
-        mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if css(mid) > css_m else (lo, mid)
-    return 0.5 * (lo + hi)
+    return brentq(lambda lift: css(lift) - css_m, lo, hi, xtol=1e-12)
 
 
 def dominant_frequency(t, y, f_lo=0.5, f_hi=200.0):
