@@ -43,10 +43,8 @@ def cli_in_process(*args) -> subprocess.CompletedProcess:
 
 
 # A test that runs YADE is marked `yade` (deselect the tier with -m "not yade"); without Debian's yade
-# package it is skipped (pytest_runtest_setup).  The fault-injection scene runs without YADE.  A test that
-# runs one YADE process at a time says so (``one_yade_process``): it may run beside another such test.
+# package it is skipped (pytest_runtest_setup).  The fault-injection scene runs without YADE.
 requires_yade = pytest.mark.yade
-one_yade_process = pytest.mark.yade(processes=1)
 
 
 def write_study(folder: Path, data: dict, name: str = "study.yaml") -> Path:
@@ -88,86 +86,22 @@ def fault_scenes(tmp_path, monkeypatch) -> Path:
     return folder
 
 
-CORES = 2  # what the suite may keep busy at once: the 2-core machine (two YADE processes at most)
-
-
-def cores_needed(item) -> int:
-    """Cores a test keeps busy: ``@pytest.mark.yade(processes=1)`` for one YADE process at a time, a bare
-    ``yade`` mark for two (a batch of two jobs, two runs side by side, two threads), 1 for the rest."""
-    marker = item.get_closest_marker("yade")
-    return 1 if marker is None else min(CORES, int(marker.kwargs.get("processes", CORES)))
-
-
-class CoreTokens:
-    """Tokens for the machine's cores, shared by the xdist workers of one run through file locks.
-
-    A test holds as many tokens as the processes it keeps busy, so the two workers run two one-process
-    YADE tests side by side but a two-job batch alone, and the machine never runs more than two YADE
-    processes.  Two tokens are taken in a fixed order (no deadlock); one is polled for."""
-
-    def __init__(self, folder: Path):
-        folder.mkdir(parents=True, exist_ok=True)
-        self.files = [open(folder / f"core{i}", "a") for i in range(CORES)]
-        self.held: list = []
-
-    def acquire(self, n: int) -> None:
-        import fcntl
-        import time
-
-        if n >= CORES:
-            for f in self.files:
-                fcntl.flock(f, fcntl.LOCK_EX)
-                self.held.append(f)
-            return
-        while len(self.held) < n:
-            for f in self.files:
-                try:
-                    fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
-                except BlockingIOError:
-                    continue
-                self.held.append(f)
-                if len(self.held) == n:
-                    return
-            time.sleep(0.05)
-
-    def release(self) -> None:
-        import fcntl
-
-        while self.held:
-            fcntl.flock(self.held.pop(), fcntl.LOCK_UN)
-
-
-@functools.lru_cache(maxsize=1)
-def core_tokens() -> CoreTokens:
-    import tempfile
-
-    return CoreTokens(Path(tempfile.gettempdir()) / f"dem-cal-tests-{os.environ['PYTEST_XDIST_TESTRUNUID']}")
-
-
-@pytest.hookimpl(wrapper=True)
-def pytest_runtest_protocol(item, nextitem):
-    """Under xdist a test runs once it holds its cores (setup, call and teardown: a module's YADE fixture
-    runs in its first test's setup)."""
-    if not os.environ.get("PYTEST_XDIST_TESTRUNUID"):
-        return (yield)
-    tokens = core_tokens()
-    tokens.acquire(cores_needed(item))
-    try:
-        return (yield)
-    finally:
-        tokens.release()
-
-
 @pytest.hookimpl(trylast=True)
 def pytest_collection_modifyitems(items) -> None:
-    """The YADE tests of a module go to one worker (its module-scoped YADE fixture runs once); the other
-    tests spread over both workers.  Trylast: it sees the items left after -m and -k deselected theirs."""
+    """Two xdist groups: the real-YADE tests on one worker, one after the other (two YADE runs at a time at
+    most, the machine's limit); the orchestration tests (the fault scene, the CLI, numerics) on the other.
+    Without a YADE test selected (-m "not yade") the orchestration tests spread over both workers.
+    Trylast: it sees the items left after -m and -k deselected theirs."""
+    if not any(item.get_closest_marker("yade") for item in items):
+        return
     for item in items:
-        if item.get_closest_marker("yade"):
-            item.add_marker(pytest.mark.xdist_group(item.module.__name__))
+        item.add_marker(pytest.mark.xdist_group("yade" if item.get_closest_marker("yade") else "orchestration"))
 
 
 def pytest_runtest_setup(item) -> None:
-    """A `yade` test is skipped without Debian's yade."""
+    """A `yade` test is skipped without Debian's yade.  The orchestration worker yields the cores to the
+    YADE runs (nice 10, for it and what it starts): the YADE tests are the suite's critical path."""
     if item.get_closest_marker("yade") and not yade_available():
         pytest.skip("Debian's yade package is not installed")
+    if os.environ.get("PYTEST_XDIST_WORKER") and not item.get_closest_marker("yade") and os.nice(0) < 10:
+        os.nice(10 - os.nice(0))

@@ -8,7 +8,7 @@ import sys
 import numpy as np
 import pytest
 
-from conftest import ROOT, SCENES, one_yade_process
+from conftest import ROOT, SCENES, requires_yade
 
 sys.path.insert(0, str(SCENES))
 import bonds  # noqa: E402
@@ -22,7 +22,7 @@ def pair():
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
-@one_yade_process
+@requires_yade
 @pytest.mark.parametrize("case", ["pull", "shear", "bending", "twist", "compressed_shear"])
 def test_the_moment_bond_breaks_at_the_load_its_criterion_predicts(pair, case):
     got = pair["moment"][case]
@@ -32,7 +32,7 @@ def test_the_moment_bond_breaks_at_the_load_its_criterion_predicts(pair, case):
     assert got[mode + "_breaks"] == 1 and got["tension_breaks"] + got["shear_breaks"] == 1
 
 
-@one_yade_process
+@requires_yade
 @pytest.mark.parametrize("case", ["pull", "shear"])
 def test_the_jcfpm_bond_breaks_at_its_strength_in_a_pull_and_in_a_mohr_coulomb_shear(pair, case):
     got = pair["jcfpm"][case]
@@ -40,7 +40,7 @@ def test_the_jcfpm_bond_breaks_at_its_strength_in_a_pull_and_in_a_mohr_coulomb_s
     assert got["carried"] == pytest.approx(got["strength"], rel=0.05)
 
 
-@one_yade_process
+@requires_yade
 @pytest.mark.parametrize("model", bonds.BOND_MODELS)
 def test_a_bond_made_across_a_gap_carries_no_force_at_rest(pair, model):
     got = pair[model]["gap"]
@@ -48,7 +48,7 @@ def test_a_bond_made_across_a_gap_carries_no_force_at_rest(pair, model):
     assert got["force_N"] < 1e-9 * got["bond_strength_N"]
 
 
-@one_yade_process
+@requires_yade
 @pytest.mark.parametrize("model", bonds.BOND_MODELS)
 def test_spheres_whose_bond_broke_rebound_with_the_set_restitution(pair, model):
     got = pair[model]["restitution"]

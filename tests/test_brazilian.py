@@ -6,7 +6,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from conftest import brazilian_study, one_yade_process, requires_yade, write_study
+from conftest import brazilian_study, requires_yade, write_study
 from dem_cal import load_study, results_frame, run
 from dem_cal.batch import run_dir_of
 
@@ -101,7 +101,6 @@ def _legacy_vtk(path):
     return points, (cells or [0])[0], fields
 
 
-@one_yade_process
 def test_vtk_frames_hold_every_particle_and_the_intact_bonds(tmp_path):
     """A `test`-level disc with VTK frames every 1000 steps: each frame's spheres are the disc's particles
     with radius, velocity, fragment, broken-bond count and clump; its bonds are lines, fewer at the end than

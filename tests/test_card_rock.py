@@ -8,11 +8,11 @@ from pathlib import Path
 import pytest
 import yaml
 
-from conftest import ROOT, SCENES, one_yade_process
+from conftest import ROOT, SCENES, requires_yade
 from dem_cal.cards import CARD_FORMAT, CARD_VERSION, scene_record
 from dem_cal.scenes import load_scene
 
-pytestmark = one_yade_process
+pytestmark = requires_yade
 
 
 def card_file(folder: Path, **values) -> Path:

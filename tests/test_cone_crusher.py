@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from conftest import SCENES, one_yade_process
+from conftest import SCENES, requires_yade
 
 sys.path.insert(0, str(SCENES))
 import crusher_chamber as cc  # noqa: E402
@@ -31,7 +31,7 @@ def test_slope_of_a_line_and_of_too_little():
     assert math.isnan(cc.slope([0.5], [1.0]))
 
 
-@one_yade_process
+@requires_yade
 @pytest.mark.parametrize("name, text, words", [
     ("concave.csv", "r_m,z_m\n0.116,-0.005\n0.106,oops\n", "concave.csv line 3: not numbers"),
     ("concave.stl", "solid c\nfacet normal 0 0 1\nouter loop\nvertex 0.1 0 0\nvertex 0 0.12 0\nvertex 0 0 0.1\n"
@@ -60,7 +60,7 @@ def short_run(tmp_path_factory):
     return try_scene("cone_crusher", sets, "test", 1, tmp_path_factory.mktemp("cone"), 1800)
 
 
-@one_yade_process
+@requires_yade
 def test_the_mantle_yade_moves_keeps_the_close_and_open_side_settings(short_run):
     out = short_run
     assert out["status"] == "ok", out.get("reason")
@@ -81,7 +81,7 @@ def test_the_mantle_yade_moves_keeps_the_close_and_open_side_settings(short_run)
     assert rate == pytest.approx(ECCENTRIC_HZ, rel=0.01)
 
 
-@one_yade_process
+@requires_yade
 def test_a_short_run_feeds_crushes_and_discharges_fragments(short_run):
     out = short_run
     assert out["status"] == "ok", out.get("reason")
@@ -131,13 +131,13 @@ def test_a_short_run_feeds_crushes_and_discharges_fragments(short_run):
         assert (pieces.groupby(key).piece_size_m.nunique() == 1).all()
 
 
-@one_yade_process
+@requires_yade
 def test_the_mantle_force_beats_at_the_eccentric_frequency(short_run):
     r = short_run["responses"]
     assert r["pressure_frequency_Hz"] == pytest.approx(ECCENTRIC_HZ, rel=0.15)
 
 
-@one_yade_process
+@requires_yade
 def test_a_free_mantle_spins_by_the_rocks_torque_and_yade_turns_it_so(short_run):
     out = short_run
     assert out["status"] == "ok", out.get("reason")

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import ROOT, SCENES, one_yade_process, requires_yade
+from conftest import ROOT, SCENES, requires_yade
 
 sys.path.insert(0, str(SCENES))
 import clump_templates as ct  # noqa: E402
@@ -120,7 +120,7 @@ def test_wall_rebound_keeps_the_largest_distance_back_within_the_window():
     assert rebound.median_distance() == pytest.approx(0.15)
 
 
-@one_yade_process
+@requires_yade
 def test_clump_mass_and_inertia_in_yade_match_the_analytic_values(tmp_path):
     cases, refs = [], []
     for c in (1.0, 0.5):

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from conftest import DEM_CAL, SCENES, one_yade_process, requires_yade, write_study
+from conftest import DEM_CAL, SCENES, requires_yade, write_study
 
 pytestmark = requires_yade
 
@@ -119,7 +119,6 @@ def test_two_runs_on_one_study_wait_their_turn_and_run_nothing_twice(tmp_path, f
         assert db.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
 
 
-@one_yade_process
 def test_values_that_look_like_shell_code_never_reach_a_shell(tmp_path):
     from dem_cal.trying import try_scene
 

@@ -8,7 +8,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from conftest import ROOT, SCENES, one_yade_process
+from conftest import ROOT, SCENES, requires_yade
 
 sys.path.insert(0, str(SCENES))
 import hpgr_machine as hm  # noqa: E402
@@ -145,7 +145,7 @@ def short_run(tmp_path_factory):
     return try_scene("hpgr", {"max_time_s": 0.22, "steady_start_s": 0.14}, "test", 2, work, 1200)
 
 
-@one_yade_process
+@requires_yade
 def test_a_short_run_opens_the_floating_roll_and_passes_material(short_run):
     out = short_run
     assert out["status"] == "ok", out.get("reason")
@@ -171,7 +171,7 @@ def test_a_short_run_opens_the_floating_roll_and_passes_material(short_run):
     assert passed.passed_mass_kg.is_monotonic_increasing and passed.passed_mass_kg.iloc[-1] > 0
 
 
-@one_yade_process
+@requires_yade
 def test_the_pressure_map_of_a_real_run_adds_up_to_the_roll_force(short_run):
     import json
 
@@ -188,7 +188,7 @@ def test_the_pressure_map_of_a_real_run_adds_up_to_the_roll_force(short_run):
     assert -0.05 < peak < 0.4  # the pressure peaks just above the neutral line
 
 
-@one_yade_process
+@requires_yade
 def test_the_drive_torques_are_the_shear_stresses_arm_and_add_up_to_the_power(short_run):
     """Each roll's drive torque is -R tau A summed over its pressure map (a normal stress has no arm): the
     roll drives the bed in on the feed side of the neutral angle and takes some back below it. The two
@@ -209,7 +209,7 @@ def test_the_drive_torques_are_the_shear_stresses_arm_and_add_up_to_the_power(sh
         assert check["driving"] + check["given_back"] == pytest.approx(check["rebuilt_from_map"], rel=1e-9)
 
 
-@one_yade_process
+@requires_yade
 @pytest.mark.slow
 def test_breakable_rocks_break_in_the_nip(tmp_path):
     from dem_cal.trying import try_scene
@@ -223,7 +223,7 @@ def test_breakable_rocks_break_in_the_nip(tmp_path):
     assert 0 < r["broken_bond_fraction"] < 1
 
 
-@one_yade_process
+@requires_yade
 def test_the_conical_damage_contact_crushes_where_hertz_stays_elastic():
     """A rock sphere of the scene's material pressed 0.2 mm onto a roll facet and back: Hertz-Mindlin gives
     the overlap back; the conical damage model keeps most of it (the asperity crushed) at a lower force."""
@@ -242,7 +242,7 @@ def test_the_conical_damage_contact_crushes_where_hertz_stays_elastic():
     assert 0 < out["conical_damage"]["peak_force_N"] < 0.5 * out["hertz_mindlin"]["peak_force_N"]
 
 
-@one_yade_process
+@requires_yade
 @pytest.mark.slow
 def test_a_short_run_with_conical_damage_contacts_passes_material(tmp_path):
     from dem_cal.trying import try_scene

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from scipy.spatial import ConvexHull
 
-from conftest import ROOT, SCENES, one_yade_process, requires_yade
+from conftest import ROOT, SCENES, requires_yade
 
 sys.path.insert(0, str(SCENES))
 import meta_particles as mp  # noqa: E402
@@ -131,7 +131,7 @@ def test_triangle_distances_inside_beyond_an_edge_and_beyond_a_corner():
     assert mp.triangle_distances(probe, a, b, c)[:, 0] == pytest.approx(brute, abs=5e-3)
 
 
-@one_yade_process
+@requires_yade
 @pytest.mark.parametrize("model", ["jcfpm", "moment"])
 def test_host_replacement_bonds_each_meta_particle_to_itself_only(tmp_path, model):
     out = subprocess.run(["/usr/bin/python3", str(ROOT / "tests" / "yade_checks" / "meta_particle_hosts.py"),
