@@ -13,8 +13,9 @@ COMMANDS = ["plan", "run", "status", "export", "all", "scenes", "try", "schema",
             "calibrate", "validate", "report"]
 
 
-def cli(*args, env=None, cwd=None):
-    return subprocess.run([*DEM_CAL, *map(str, args)], capture_output=True, text=True, env=env, cwd=cwd)
+def cli(*args):
+    """`dem-cal ARGS` in a new process (the environment, with the fault scenes' folder, is inherited)."""
+    return subprocess.run([*DEM_CAL, *map(str, args)], capture_output=True, text=True)
 
 
 @pytest.mark.parametrize("command", COMMANDS)
@@ -23,27 +24,20 @@ def test_every_command_has_help(command):
     assert out.returncode == 0 and "Usage:" in out.stdout
 
 
-def test_the_installed_command_answers_help_without_loading_a_stage():
+def test_the_installed_command_lists_every_command():
     out = cli("--help")
     assert out.returncode == 0 and all(c in out.stdout for c in COMMANDS)
 
 
-@pytest.fixture
-def env(fault_scenes):
-    import os
-
-    return {**os.environ, "DEM_CAL_SCENES_DIR": str(fault_scenes)}
-
-
-def test_try_prints_responses_as_json(env, tmp_path):
-    out = cli("try", "faulty", "--set", "x=3", "--json", "--workdir", tmp_path, env=env)
+def test_try_prints_responses_as_json(fault_scenes, tmp_path):
+    out = cli("try", "faulty", "--set", "x=3", "--json", "--workdir", tmp_path)
     assert out.returncode == 0, out.stderr
     assert json.loads(out.stdout)["responses"] == {"y": 9.0}
-    bad = cli("try", "faulty", "--set", "x=30", env=env)
+    bad = cli("try", "faulty", "--set", "x=30")
     assert bad.returncode == 2 and "allowed range [-10, 10]" in bad.stderr
 
 
-def test_all_then_status_and_export(env, tmp_path):
+def test_all_then_status_and_export(fault_scenes, tmp_path):
     study = write_study(tmp_path, {
         "name": "cli", "scene": "faulty", "factors": [{"name": "x", "low": -2.0, "high": 2.0, "unit": "m"}],
         "conditions": [{"name": "ok"}, {"name": "broken", "mode": 6}],
@@ -68,7 +62,7 @@ def test_all_then_status_and_export(env, tmp_path):
     assert {r["coded_x"] for r in status["runs"]} == set(frame.coded_x)
 
 
-def test_all_reports_a_two_level_sweep_too_small_to_screen(env, tmp_path):
+def test_all_reports_a_two_level_sweep_too_small_to_screen(fault_scenes, tmp_path):
     """Two levels of one factor, two seeds each: no error estimate for a screening, and no plan needs one."""
     study = write_study(tmp_path, {
         "name": "two", "scene": "faulty", "factors": [{"name": "x", "low": -2.0, "high": 2.0, "unit": "m"}],
@@ -93,7 +87,7 @@ def test_all_reports_a_two_level_sweep_too_small_to_screen(env, tmp_path):
     assert bad.returncode == 2 and "Traceback" not in bad.stderr and "'ccd'" in bad.stderr
 
 
-def test_all_reports_when_a_condition_keeps_too_few_runs_for_a_surrogate(env, tmp_path):
+def test_all_reports_when_a_condition_keeps_too_few_runs_for_a_surrogate(fault_scenes, tmp_path):
     """The high level fails in one condition: one finished run there, no surrogate, the report still comes."""
     study = write_study(tmp_path, {
         "name": "few", "scene": "faulty", "factors": [{"name": "x", "low": -2.0, "high": 2.0, "unit": "m"}],

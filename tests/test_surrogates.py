@@ -72,6 +72,12 @@ def test_user_terms_and_estimator_api():
     assert model.term_names_ == ["1", "a", "b", "a*b"]
     assert clone(model).get_params()["terms"] == ["a", "b", "a*b"]
     np.testing.assert_allclose(model.predict([[1.0, 1.0]]), [2.0])
+    with pytest.raises(ValueError, match="fitted on 2 factors"):
+        model.predict([1.0, 1.0])
+    with pytest.raises(ValueError, match="fitted on 2 factors"):
+        model.predict_std([[1.0, 1.0, 0.0]])
+    with pytest.raises(ValueError, match="NaN or infinity"):
+        model.predict([[np.nan, 1.0]])
 
 
 @pytest.mark.parametrize("kwargs,X,words", [

@@ -90,8 +90,9 @@ def winding_number(points, triangles, chunk=256):
     A, B, C = (np.ascontiguousarray(triangles[:, k, :]) for k in range(3))
     AA, BB, CC = ((X * X).sum(axis=1) for X in (A, B, C))
     AB, BC, CA = ((X * Y).sum(axis=1) for X, Y in ((A, B), (B, C), (C, A)))
-    triple = (A * np.cross(B, C)).sum(axis=1)
-    normal = np.cross(B, C) + np.cross(C, A) + np.cross(A, B)
+    BxC = np.cross(B, C)
+    triple = (A * BxC).sum(axis=1)
+    normal = BxC + np.cross(C, A) + np.cross(A, B)
     out = np.empty(len(points))
     for s in range(0, len(points), chunk):
         p = points[s:s + chunk]

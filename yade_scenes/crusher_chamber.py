@@ -13,7 +13,7 @@ import math
 import os
 
 import numpy as np
-from scipy.optimize import brentq  # a bracketed root in ~10 gap evaluations (bisection took 30)
+from scipy.optimize import brentq  # a bracketed root in about ten gap evaluations
 
 from clump_templates import read_stl
 
