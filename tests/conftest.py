@@ -88,14 +88,16 @@ def fault_scenes(tmp_path, monkeypatch) -> Path:
 
 @pytest.hookimpl(trylast=True)
 def pytest_collection_modifyitems(items) -> None:
-    """Two xdist groups: the real-YADE tests on one worker, one after the other (two YADE runs at a time at
-    most, the machine's limit); the orchestration tests (the fault scene, the CLI, numerics) on the other.
-    Without a YADE test selected (-m "not yade") the orchestration tests spread over both workers.
-    Trylast: it sees the items left after -m and -k deselected theirs."""
+    """Two xdist groups: the real-YADE scene tests on one worker, one after the other (two YADE runs at a time
+    at most, the machine's limit); the orchestration tests (the CLI, numerics, and the fault scene, which
+    mostly waits and imports YADE only to inject a NaN) on the other.  Without a YADE test selected
+    (-m "not yade") the orchestration tests spread over both workers.  Trylast: it sees the items left after
+    -m and -k deselected theirs."""
     if not any(item.get_closest_marker("yade") for item in items):
         return
     for item in items:
-        item.add_marker(pytest.mark.xdist_group("yade" if item.get_closest_marker("yade") else "orchestration"))
+        scene = item.get_closest_marker("yade") and "fault_scenes" not in item.fixturenames
+        item.add_marker(pytest.mark.xdist_group("yade" if scene else "orchestration"))
 
 
 def pytest_runtest_setup(item) -> None:

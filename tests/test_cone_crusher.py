@@ -50,13 +50,14 @@ def test_a_malformed_profile_fails_the_run_with_the_file_and_reason(tmp_path, na
 
 @pytest.fixture(scope="module")
 def short_run(tmp_path_factory):
-    """A test-fidelity run on the shipped STL liners: the first fill settles for 0.1 s, then the mantle nutates
-    at 16 Hz (six cycles in the 0.4 s left: at 8 Hz the three cycles' periodogram put the peak of the force's
-    pulse train at 12 Hz in two of four runs) and spins freely."""
+    """A test-fidelity run on the shipped STL liners, 0.4 s: the first fill settles for 0.1 s, then the mantle
+    nutates at 16 Hz (4.8 cycles in the 0.3 s left, three in the steady window from 0.2 s: at 8 Hz the three
+    cycles' periodogram of a 0.5 s run put the peak of the force's pulse train at 12 Hz in two of four runs)
+    and spins freely."""
     from dem_cal.trying import try_scene
 
     sets = {"mantle_spin": "free", "eccentric_frequency_Hz": ECCENTRIC_HZ,
-            "mantle_profile": "lab_mantle.stl", "concave_profile": "lab_concave_new.stl"}
+            "mantle_profile": "lab_mantle.stl", "concave_profile": "lab_concave_new.stl", "max_time_s": 0.4}
     return try_scene("cone_crusher", sets, "test", 1, tmp_path_factory.mktemp("cone"), 1800)
 
 

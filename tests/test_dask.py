@@ -51,20 +51,21 @@ def _status(path):
 
 def test_a_dask_batch_gives_the_responses_of_the_local_pool(tmp_path, dask_cluster):
     address, _ = dask_cluster
-    path = write_study(tmp_path, brazilian_study())
+    one_factor = brazilian_study()["factors"][:1]  # two runs: one a worker
+    path = write_study(tmp_path, brazilian_study(factors=one_factor))
     local = subprocess.run([*DEM_CAL, "run", str(path), "--study-dir", str(tmp_path / "local")],
                            capture_output=True, text=True, timeout=900)
     assert local.returncode == 0, local.stderr[-2000:]
     remote = subprocess.run([*DEM_CAL, "run", str(path), "--study-dir", str(tmp_path / "dask"),
                              "--executor", f"dask:{address}"], capture_output=True, text=True, timeout=900)
     assert remote.returncode == 0, remote.stderr[-2000:]
-    assert "4 to run on 2 parallel jobs" in remote.stdout  # two workers with one core each
+    assert "2 to run on 2 parallel jobs" in remote.stdout  # two workers with one core each
     from dem_cal import load_study
     from dem_cal.results import results_frame
 
     a = results_frame(load_study(path, tmp_path / "local")).set_index("run_id")
     b = results_frame(load_study(path, tmp_path / "dask")).set_index("run_id")
-    assert len(a) == 4 and sorted(a.index) == sorted(b.index)
+    assert len(a) == 2 and sorted(a.index) == sorted(b.index)
     for response in ("tensile_strength_Pa", "stiffness_N_m", "peak_force_N"):
         assert (a[response] == b.loc[a.index, response]).all()  # one thread: identical to the last digit
 

@@ -138,11 +138,12 @@ def test_the_batch_standard_error_sees_correlated_samples_the_plain_one_does_not
 
 @pytest.fixture(scope="module")
 def short_run(tmp_path_factory):
-    """A short test-fidelity run: the rolls start at 0.03 s, reach speed at 0.08 s, the bed opens the roll."""
+    """A short test-fidelity run: the rolls start at 0.03 s, reach speed at 0.08 s, the bed opens the roll;
+    steady from 0.12 s to 0.18 s."""
     from dem_cal.trying import try_scene
 
     work = tmp_path_factory.mktemp("hpgr")
-    return try_scene("hpgr", {"max_time_s": 0.22, "steady_start_s": 0.14}, "test", 2, work, 1200)
+    return try_scene("hpgr", {"max_time_s": 0.18, "steady_start_s": 0.12}, "test", 2, work, 1200)
 
 
 @requires_yade

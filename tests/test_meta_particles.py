@@ -163,14 +163,14 @@ def test_host_replacement_bonds_each_meta_particle_to_itself_only(tmp_path, mode
 
 @pytest.fixture(scope="module")
 def weak_and_strong(tmp_path_factory):
-    """Two test-fidelity runs on the same rocks, bond strengths 2x apart, side by side."""
+    """Two test-fidelity runs on the same rocks, bond strengths 2x apart, side by side (each builds the same
+    packing cell at once: as long as one run building it first for the other)."""
     from concurrent.futures import ThreadPoolExecutor
 
     from dem_cal.trying import try_scene
 
     work = tmp_path_factory.mktemp("single_particle")
     runs = {"weak": {"bond_tensile_strength_Pa": 1.5e7}, "strong": {"bond_tensile_strength_Pa": 3e7}}
-    try_scene("single_particle", {"rocks": 1}, "test", 1, work, 600)  # builds the shared packing cell once
     with ThreadPoolExecutor(2) as pool:
         futures = {k: pool.submit(try_scene, "single_particle", v, "test", 1, work, 600) for k, v in runs.items()}
         return {k: f.result() for k, f in futures.items()}

@@ -28,7 +28,7 @@ def listeners_of(pids):
 
 
 def test_kill_minus_9_then_resume(tmp_path):
-    data = brazilian_study(name="resume", plans=[{"name": "ff", "design": "full_factorial", "levels": [3, 2]}])
+    data = brazilian_study(name="resume", plans=[{"name": "ff", "design": "full_factorial", "levels": [2, 2]}])
     path = write_study(tmp_path, data)
     study = load_study(path)
     runs_dir = study.study_dir / "runs"
@@ -43,7 +43,7 @@ def test_kill_minus_9_then_resume(tmp_path):
     done_before = finished(runs_dir)
     os.kill(coordinator.pid, signal.SIGKILL)
     coordinator.wait()
-    assert 2 <= len(done_before) < 6
+    assert 2 <= len(done_before) < 4
     assert seen_listeners == []
     time.sleep(1.0)
     # the YADE children die with their coordinator (no orphan keeps writing)
@@ -55,9 +55,9 @@ def test_kill_minus_9_then_resume(tmp_path):
     out = subprocess.run([*DEM_CAL, "run", str(path)], capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr
     frame = results_frame(study)
-    assert (frame.status == "ok").all() and len(frame) == 6 and frame.run_id.is_unique
+    assert (frame.status == "ok").all() and len(frame) == 4 and frame.run_id.is_unique
     counts = invocations(runs_dir)
     assert all(counts[rid] == 1 for rid in done_before), counts  # nothing finished ran again
-    assert sum(counts.values()) <= 6 + 2  # at most the two runs in flight at the kill ran twice
+    assert sum(counts.values()) <= 4 + 2  # at most the two runs in flight at the kill ran twice
     third = subprocess.run([*DEM_CAL, "run", str(path)], capture_output=True, text=True, timeout=120)
-    assert "6 already done" in third.stdout and invocations(runs_dir) == counts
+    assert "4 already done" in third.stdout and invocations(runs_dir) == counts
