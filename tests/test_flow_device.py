@@ -1,6 +1,7 @@
 """Flow device: clump templates, bulk-flow estimators, and small real YADE runs."""
 import json
 import math
+import os
 import struct
 import subprocess
 import sys
@@ -134,7 +135,7 @@ def test_clump_mass_and_inertia_in_yade_match_the_analytic_values(tmp_path):
     path = tmp_path / "cases.json"
     path.write_text(json.dumps(cases))
     out = subprocess.run(["/usr/bin/python3", str(ROOT / "tests" / "yade_checks" / "clump_properties.py"), str(path)],
-                         capture_output=True, text=True, timeout=120)
+                         capture_output=True, text=True, timeout=120, env={**os.environ, "OMP_NUM_THREADS": "1"})
     assert out.returncode == 0, out.stderr[-2000:]
     got = json.loads(out.stdout.strip().splitlines()[-1])
     for g, (mass, inertia) in zip(got, refs):
