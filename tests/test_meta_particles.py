@@ -163,8 +163,9 @@ def test_host_replacement_bonds_each_meta_particle_to_itself_only(tmp_path, mode
 
 @pytest.fixture(scope="module")
 def weak_and_strong(tmp_path_factory):
-    """Two test-fidelity runs on the same rocks, bond strengths 2x apart, side by side (each builds the same
-    packing cell at once: as long as one run building it first for the other)."""
+    """Two test-fidelity runs on the same rocks, bond strengths 2x apart, side by side.  Both build the same
+    packing cell at once (the cache's write is atomic), which takes no longer than one run building it
+    for the other."""
     from concurrent.futures import ThreadPoolExecutor
 
     from dem_cal.trying import try_scene
