@@ -114,6 +114,8 @@ class MantleControl:
     """
 
     def __init__(self, k, p, mantle_id, members):
+        from yade.minieigenHP import Vector3
+
         self.k, self.id, self.members = k, mantle_id, members
         self.spin_mode = p["mantle_spin"]
         self.spin = 2 * math.pi * p["mantle_spin_Hz"] if self.spin_mode == "set" else 0.0
@@ -121,6 +123,11 @@ class MantleControl:
         self.q0 = O.bodies[mantle_id].state.ori
         self.p0 = np.array(O.bodies[mantle_id].state.pos)
         self.a0 = k.axis(0.0)  # the facets were built leaning to a close side at azimuth 0
+        # the per-call arithmetic on YADE's own 3-vectors: numpy's cross and norm on 3-vectors took two
+        # thirds of the call's 0.36 ms (cProfile)
+        self.pivot = Vector3(*k.pivot)
+        self.arm0 = Vector3(*(self.p0 - k.pivot))
+        self.axes = [Vector3(1.0, 0.0, 0.0), Vector3(0.0, 1.0, 0.0), Vector3(0.0, 0.0, 1.0)]
         self.turned = 0.0
         self.reset_sums()
 
@@ -132,35 +139,38 @@ class MantleControl:
         return Quaternion(Vector3(0.0, 0.0, 1.0), psi) * Quaternion(Vector3(*self.a0), -psi)
 
     def reset_sums(self):
-        self.n, self.sums = 0, np.zeros(5)  # power, Fx, Fy, Fz, spin torque
+        self.n, self.sums = 0, [0.0] * 5  # power, Fx, Fy, Fz, spin torque
+
+    def axis_vector(self, psi):
+        from yade.minieigenHP import Vector3
+
+        return Vector3(*self.k.axis(psi))
 
     def __call__(self):
         from yade import utils
-        from yade.minieigenHP import Vector3
 
         k, st = self.k, O.bodies[self.id].state
         h = EVERY * O.dt
         moving = O.time >= k.start
         # the particles' forces of the step just computed: power, force, torque about the axis now
-        pivot = tuple(k.pivot)
-        w = np.asarray(st.angVel)
-        wn = float(np.linalg.norm(w))
-        power = -wn * utils.sumTorques(self.members, tuple(w / wn), pivot) if wn > 0 else 0.0
-        t_axis = utils.sumTorques(self.members, tuple(k.axis(k.close_azimuth(O.time))), pivot)
-        f = [utils.sumForces(self.members, d) for d in ((1, 0, 0), (0, 1, 0), (0, 0, 1))]
-        self.sums += (power, f[0], f[1], f[2], t_axis)
+        w = st.angVel
+        wn = w.norm()
+        power = -wn * utils.sumTorques(self.members, w / wn, self.pivot) if wn > 0 else 0.0
+        t_axis = utils.sumTorques(self.members, self.axis_vector(k.close_azimuth(O.time)), self.pivot)
+        sample = (power, *(utils.sumForces(self.members, d) for d in self.axes), t_axis)
+        self.sums = [s + x for s, x in zip(self.sums, sample)]
         self.n += 1
         if self.spin_mode == "free" and moving:  # the rocks' torque about the axis against inertia and drag
             self.spin += (t_axis / k.share - self.drag * self.spin) / self.inertia * h
         if moving:  # back to where the nutation alone has the facets (the same surface of revolution)
             turn = self.nutation(k.close_azimuth(O.time))
             st.ori = turn * self.q0
-            st.pos = Vector3(*k.pivot) + turn * Vector3(*(self.p0 - k.pivot))
+            st.pos = self.pivot + turn * self.arm0
             self.turned += self.spin * h
-        a = k.axis(k.close_azimuth(O.time + 0.5 * h))
-        omega = (k.omega * (np.array([0.0, 0.0, 1.0]) - a) + self.spin * a) if moving else np.zeros(3)
-        st.angVel = Vector3(*omega)
-        st.vel = Vector3(*np.cross(omega, np.asarray(st.pos) - k.pivot))
+        a = self.axis_vector(k.close_azimuth(O.time + 0.5 * h))
+        omega = (k.omega * (self.axes[2] - a) + self.spin * a) if moving else 0.0 * a
+        st.angVel = omega
+        st.vel = omega.cross(st.pos - self.pivot)
 
     def axis_now(self):
         """The mantle's axis from its actual orientation (what YADE integrated)."""
@@ -196,7 +206,7 @@ class MantleControl:
         return float(w @ a - gyration)
 
     def means(self):
-        out = self.sums / max(self.n, 1)
+        out = np.array(self.sums) / max(self.n, 1)
         self.reset_sums()
         return out
 

@@ -10,8 +10,9 @@ z up; the roll centres lie at z = 0 (the neutral line); gravity -z.
   set so the surfaces move down at the nip at ``roll_speed_m_s``.  The
   floating roll moves in x only, by the law of ``hpgr_machine.FloatingRoll``
   (m x'' = -c x' - k (x - x0) - F0 + f, stop bars at the start gap),
-  integrated every step by a PyRunner before NewtonIntegrator from the summed
-  particle forces on its facets (docs/yade_notes.md, floating roll recipe).
+  integrated by a PyRunner before NewtonIntegrator from the summed particle
+  forces on its facets, every step or every ``roll_control_every_steps``
+  (docs/yade_notes.md, floating roll recipe).
 - **Width**: ``edges`` = ``slice``: a slice of ``slice_width_m`` from the
   centre of the roll between low-friction walls; the machine values m, c, k,
   F0 are scaled by slice width / roll width, so the natural frequency, the
@@ -179,15 +180,19 @@ def contact_forces(roll_members):
 
 
 class RollControl:
-    """Called every step before NewtonIntegrator: spins the rolls, moves the floating roll, sums forces
-    and torques.
+    """Called every ``every_steps`` steps before NewtonIntegrator: spins the rolls, moves the floating roll,
+    sums forces and torques.
 
     The rolls stand still for ``start_s`` while the first fill settles into a bed, then speed up
     linearly over ``ramp_s``: rocks of the first fill nipped one by one at full speed carried the
-    whole preload alone and were shot out of the nip.
+    whole preload alone and were shot out of the nip.  The floating roll's law steps over the
+    interval with the particle force of its first step (an unbiased sample of the interval's force;
+    the roll's natural period spans thousands of intervals); a Python call every step took 42 % of
+    the stepping time of a `test` run (yade.timing).  The means sample every tenth step whatever the
+    interval.
     """
 
-    def __init__(self, m, fixed, floating, rings, start_s, ramp_s):
+    def __init__(self, m, fixed, floating, rings, start_s, ramp_s, every_steps=1):
         from yade import utils
 
         self.utils = utils
@@ -197,7 +202,8 @@ class RollControl:
         self.start_s, self.ramp_s = start_s, ramp_s
         self.x, self.v = 0.0, 0.0
         self.on_stop = True
-        self.k, self.every = 0, 10
+        self.steps = every_steps
+        self.k, self.every = 0, max(1, 10 // every_steps)
         self.reset_sums()
 
     def reset_sums(self):
@@ -210,14 +216,15 @@ class RollControl:
     def __call__(self):
         u = self.utils
         m = self.m
-        if O.time < self.start_s + self.ramp_s + O.dt:
-            w = m.omega * self.speed_fraction(O.time)
+        h = self.steps * O.dt
+        if O.time < self.start_s + self.ramp_s + h:
+            w = m.omega * self.speed_fraction(O.time + 0.5 * (h - O.dt))  # the interval's mid-step
             for i, sign in self.spinning:
                 O.bodies[i].state.angVel = (0.0, sign * w, 0.0)
         f = u.sumForces(self.floating[1], (1, 0, 0))
         body = O.bodies[self.floating[0]]
         self.x = body.state.pos[0] - self.x_start
-        self.v, _, self.on_stop = m.law.step(self.x, self.v, f, O.dt)
+        self.v, _, self.on_stop = m.law.step(self.x, self.v, f, h)
         body.state.vel = (self.v, 0.0, 0.0)
         self.k += 1
         if self.k % self.every:  # the means need not see every step: every tenth is an unbiased sample
@@ -421,14 +428,15 @@ def simulate(ctx):
     z_top = p["feed_height_m"] + 4 * feed.spacing
     with ctx.timer("build_s"):
         fixed, floating, rings = build_machine(m, p, O.materials[roll_mat], O.materials[side], z_top, feed.d_max)
-    control = RollControl(m, fixed, floating, rings, p["roll_start_s"], p["roll_ramp_s"])
+    control = RollControl(m, fixed, floating, rings, p["roll_start_s"], p["roll_ramp_s"],
+                          int(p["roll_control_every_steps"]))
     control.x_start = O.bodies[floating[0]].state.pos[0]
     __main__.hpgr_roll_control = control
     O.engines = [
         ForceResetter(),
         InsertionSortCollider([aabb, Bo1_Facet_Aabb(), Bo1_Wall_Aabb()], verletDist=0.2 * r_min),
         InteractionLoop([ig2, Ig2_Facet_Sphere_ScGeom(), Ig2_Wall_Sphere_ScGeom()], ip2s, law2s),
-        PyRunner(command="hpgr_roll_control()", iterPeriod=1),
+        PyRunner(command="hpgr_roll_control()", iterPeriod=control.steps),
         *engines,
         NewtonIntegrator(damping=0.0, gravity=(0, 0, -9.81)),  # no numerical damping in a flow (docs/yade_notes.md)
     ]
