@@ -302,27 +302,25 @@ def check_health(domain_min, domain_max, max_speed_m_s):
     """Raise SceneFailure('exploded') on NaN state, escaped bodies or absurd speeds.
 
     YADE's release build has no NaN checks (docs/yade_notes.md): call this every few
-    hundred steps.
+    hundred steps.  Plain floats, not numpy: numpy's calls on one body's three numbers made the
+    check cost 16-30 ms a call over a crusher's or an HPGR's bodies (cProfile).
     """
-    import numpy as np
-
     O = omega()
-    lo = np.asarray(domain_min, dtype=float)
-    hi = np.asarray(domain_max, dtype=float)
+    (x0, y0, z0), (x1, y1, z1) = (tuple(float(c) for c in domain_min), tuple(float(c) for c in domain_max))
     for b in O.bodies:
         if b is None:
             continue
         p = b.state.pos
         v = b.state.vel
-        pos = np.array([p[0], p[1], p[2]])
-        if not np.all(np.isfinite(pos)) or not all(math.isfinite(c) for c in (v[0], v[1], v[2])):
+        x, y, z, vx, vy, vz = p[0], p[1], p[2], v[0], v[1], v[2]
+        if not all(map(math.isfinite, (x, y, z, vx, vy, vz))):
             raise SceneFailure("exploded", "body %d has a non-finite position or velocity at step %d" % (b.id, O.iter))
-        if np.any(pos < lo) or np.any(pos > hi):
-            raise SceneFailure("exploded", "body %d left the domain box at step %d (pos %s)" % (b.id, O.iter, pos.tolist()))
-        speed = math.sqrt(v[0] ** 2 + v[1] ** 2 + v[2] ** 2)
+        if not (x0 <= x <= x1 and y0 <= y <= y1 and z0 <= z <= z1):
+            raise SceneFailure("exploded", "body %d left the domain box at step %d (pos %s)" % (b.id, O.iter, [x, y, z]))
+        speed = math.sqrt(vx ** 2 + vy ** 2 + vz ** 2)
         if speed > max_speed_m_s:
             raise SceneFailure("exploded", "body %d moves at %.3g m/s > %.3g m/s at step %d (t = %.4g s, at %s)"
-                               % (b.id, speed, max_speed_m_s, O.iter, O.time, np.round(pos, 4).tolist()))
+                               % (b.id, speed, max_speed_m_s, O.iter, O.time, [round(c, 4) for c in (x, y, z)]))
 
 
 def machine_material(young_Pa, poisson_ratio, friction_coefficient):
