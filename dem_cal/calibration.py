@@ -318,17 +318,21 @@ def probable_points(obj: Objectives, n: int, replicates: int, seed: int = 0) -> 
 def sequential_validate(study: Study, budget: int, on_event=None) -> dict:
     """Validate; while no pick verifies congruent and the run budget allows, add a batch of design points
     (as many as the executor runs at once) where verification is most likely congruent, run them at every
-    design condition, refit, recalibrate and verify again.  Each round is a plan ``@round<i>`` in the store."""
+    design condition, refit, recalibrate and verify again.  Each round is a plan ``@round<i>`` in the store.
+    A budget too small for a full batch buys a smaller one (down to one point) rather than none: a
+    15-point CCD with two verification seeds inside a 20-run goal leaves 3 runs, one point and its
+    verification."""
     result = validate(study, on_event=on_event)
     used, round_ = 0, 0
-    batch_size = max(1, int(study.executor.get("jobs") or 1))
+    jobs = max(1, int(study.executor.get("jobs") or 1))
     replicates = study.calibration["replicates"]
     rounds = []
     while study.factors and not any(result["congruent"].values()):  # a card's rock has nothing to move
-        cost = (batch_size * len(study.design_conditions)
-                + len(result["congruent"]) * len(study.conditions) * replicates)
-        if used + cost > budget:
+        verification = len(result["congruent"]) * len(study.conditions) * replicates
+        batch_size = min(jobs, (budget - used - verification) // len(study.design_conditions))
+        if batch_size < 1:
             break
+        cost = batch_size * len(study.design_conditions) + verification
         obj = objectives(study)
         coded_rows = probable_points(obj, batch_size, replicates, seed=round_ + 1)
         points = []
