@@ -188,8 +188,8 @@ class RollControl:
     whole preload alone and were shot out of the nip.  The floating roll's law steps over the
     interval with the particle force of its first step (an unbiased sample of the interval's force;
     the roll's natural period spans thousands of intervals); a Python call every step took 42 % of
-    the stepping time of a `test` run (yade.timing).  The means sample every tenth step whatever the
-    interval.
+    the stepping time of a `test` run (yade.timing).  The means sample every tenth step when the
+    interval divides ten (every ``10 // every_steps``-th call), at every call for longer intervals.
     """
 
     def __init__(self, m, fixed, floating, rings, start_s, ramp_s, every_steps=1):

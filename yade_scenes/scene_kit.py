@@ -18,6 +18,7 @@ import glob
 import hashlib
 import json
 import math
+import numbers
 import os
 import sys
 import time
@@ -45,7 +46,6 @@ def _make_yade_importable():
 _make_yade_importable()
 
 import __main__  # noqa: E402
-import numbers  # noqa: E402
 
 _omega = None
 
