@@ -48,6 +48,17 @@ def test_a_malformed_profile_fails_the_run_with_the_file_and_reason(tmp_path, na
     assert words in out["reason"]
 
 
+@requires_yade
+@pytest.mark.parametrize("scene", ["cone_crusher", "hpgr"])
+def test_a_steady_window_too_short_for_three_samples_is_refused_before_the_first_step(tmp_path, scene):
+    from dem_cal.trying import try_scene
+
+    out = try_scene(scene, {"max_time_s": 0.2, "steady_start_s": 0.2}, "test", 0, tmp_path, 600)
+    assert out["status"] == "failed" and out["failure_class"] == "bad_params"
+    assert "leaves fewer than three samples after steady_start_s" in out["reason"]
+    assert out["diagnostics"]["steps"] == 0  # no step was spent on it
+
+
 @pytest.fixture(scope="module")
 def short_run(tmp_path_factory):
     """A test-fidelity run on the shipped STL liners, 0.4 s: the first fill settles for 0.1 s, then the mantle
@@ -62,6 +73,7 @@ def short_run(tmp_path_factory):
 
 
 @requires_yade
+@pytest.mark.slow  # shares a run of more than a minute (the scene page names its cost)
 def test_the_mantle_yade_moves_keeps_the_close_and_open_side_settings(short_run):
     out = short_run
     assert out["status"] == "ok", out.get("reason")
@@ -83,6 +95,7 @@ def test_the_mantle_yade_moves_keeps_the_close_and_open_side_settings(short_run)
 
 
 @requires_yade
+@pytest.mark.slow  # shares a run of more than a minute (the scene page names its cost)
 def test_a_short_run_feeds_crushes_and_discharges_fragments(short_run):
     out = short_run
     assert out["status"] == "ok", out.get("reason")
@@ -133,12 +146,14 @@ def test_a_short_run_feeds_crushes_and_discharges_fragments(short_run):
 
 
 @requires_yade
+@pytest.mark.slow  # shares a run of more than a minute (the scene page names its cost)
 def test_the_mantle_force_beats_at_the_eccentric_frequency(short_run):
     r = short_run["responses"]
     assert r["pressure_frequency_Hz"] == pytest.approx(ECCENTRIC_HZ, rel=0.15)
 
 
 @requires_yade
+@pytest.mark.slow  # shares a run of more than a minute (the scene page names its cost)
 def test_a_free_mantle_spins_by_the_rocks_torque_and_yade_turns_it_so(short_run):
     out = short_run
     assert out["status"] == "ok", out.get("reason")

@@ -147,6 +147,7 @@ def short_run(tmp_path_factory):
 
 
 @requires_yade
+@pytest.mark.slow  # shares a run of more than a minute (the scene page names its cost)
 def test_a_short_run_opens_the_floating_roll_and_passes_material(short_run):
     out = short_run
     assert out["status"] == "ok", out.get("reason")
@@ -173,6 +174,7 @@ def test_a_short_run_opens_the_floating_roll_and_passes_material(short_run):
 
 
 @requires_yade
+@pytest.mark.slow  # shares a run of more than a minute (the scene page names its cost)
 def test_the_pressure_map_of_a_real_run_adds_up_to_the_roll_force(short_run):
     import json
 
@@ -190,6 +192,7 @@ def test_the_pressure_map_of_a_real_run_adds_up_to_the_roll_force(short_run):
 
 
 @requires_yade
+@pytest.mark.slow  # shares a run of more than a minute (the scene page names its cost)
 def test_the_drive_torques_are_the_shear_stresses_arm_and_add_up_to_the_power(short_run):
     """Each roll's drive torque is -R tau A summed over its pressure map (a normal stress has no arm): the
     roll drives the bed in on the feed side of the neutral angle and takes some back below it. The two

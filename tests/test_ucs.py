@@ -38,6 +38,7 @@ def factorial(tmp_path_factory):
     return result, results_frame(study)
 
 
+@pytest.mark.slow  # a whole study on real YADE (eight runs, about a minute)
 def test_every_run_fails_the_cylinder(factorial):
     result, frame = factorial
     assert result.ok == 8 and result.failed == 0
@@ -45,6 +46,7 @@ def test_every_run_fails_the_cylinder(factorial):
     assert (frame.particle_count > 200).all() and (frame.broken_bond_fraction > 0).all()
 
 
+@pytest.mark.slow  # a whole study on real YADE (eight runs, about a minute)
 def test_ucs_rises_with_bond_strength(factorial):
     _, frame = factorial
     for _, level in frame.groupby(["condition", "young_modulus_Pa"]):
@@ -52,6 +54,7 @@ def test_ucs_rises_with_bond_strength(factorial):
         assert high > 1.3 * low, (low, high)
 
 
+@pytest.mark.slow  # a whole study on real YADE (eight runs, about a minute)
 def test_young_modulus_rises_with_the_contact_modulus(factorial):
     _, frame = factorial
     for _, level in frame.groupby(["condition", "bond_tensile_strength_Pa"]):
@@ -59,6 +62,7 @@ def test_young_modulus_rises_with_the_contact_modulus(factorial):
         assert high > 1.5 * low, (low, high)  # the contact modulus was tripled
 
 
+@pytest.mark.slow  # a whole study on real YADE (eight runs, about a minute)
 def test_poisson_ratio_is_finite_and_physical(factorial):
     _, frame = factorial
     for nu in frame.specimen_poisson_ratio:

@@ -515,6 +515,7 @@ def simulate(ctx):
     for name, allowed in (("replacement", REPLACEMENT), ("mantle_spin", SPIN)):
         if p[name] not in allowed:
             raise SceneFailure("bad_params", "%s must be one of %s" % (name, allowed))
+    scene_kit.check_steady_window(p)
     try:
         k = cc.Kinematics(p, CHAMBERS_DIR)
     except cc.ChamberError as exc:

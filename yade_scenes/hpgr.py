@@ -392,6 +392,7 @@ def simulate(ctx):
     p = ctx.params
     if p["edges"] not in EDGES:
         raise SceneFailure("bad_params", "edges must be one of %s" % (EDGES,))
+    scene_kit.check_steady_window(p)
     try:
         m = hpgr_machine.Machine(p)
     except ValueError as exc:

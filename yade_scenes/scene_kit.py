@@ -380,12 +380,23 @@ def machine_material(young_Pa, poisson_ratio, friction_coefficient):
     return FrictMat(young=young_Pa, poisson=poisson_ratio, density=7800.0, frictionAngle=math.atan(friction_coefficient))
 
 
+def _short_window(p):
+    return SceneFailure("bad_params", "max_time_s %.3g leaves fewer than three samples after steady_start_s %.3g"
+                        % (p["max_time_s"], p["steady_start_s"]))
+
+
+def check_steady_window(p):
+    """bad_params before the first step when ``max_time_s`` leaves fewer than three samples (of
+    ``sample_interval_s``) after ``steady_start_s``, rather than after the whole run, as steady_samples would."""
+    if p["max_time_s"] - p["steady_start_s"] < 3 * p["sample_interval_s"]:
+        raise _short_window(p)
+
+
 def steady_samples(t, start_s, p):
     """The samples from ``start_s`` on (a steady window); bad_params when fewer than three are left."""
     steady = t >= start_s - 1e-12
     if steady.sum() < 3:
-        raise SceneFailure("bad_params", "max_time_s %.3g leaves fewer than three samples after steady_start_s %.3g"
-                           % (p["max_time_s"], p["steady_start_s"]))
+        raise _short_window(p)
     return steady
 
 
