@@ -8,8 +8,13 @@ import subprocess
 import sys
 from pathlib import Path
 
-import pytest
-import yaml
+# One BLAS thread in every test process, set before numpy loads: the two pytest-xdist workers share the two
+# cores, and OpenBLAS's two threads in each spun against each other (the fast tier took 80 s of CPU and 54 s
+# with one thread against 113 s and 70 s with two, at the same pace or a slower one).
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import pytest  # noqa: E402
+import yaml  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENES = ROOT / "yade_scenes"
