@@ -30,6 +30,7 @@ from pathlib import Path
 
 import numpy as np
 import yaml
+from scipy import stats
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path[:0] = [str(ROOT), str(ROOT / "bench")]
@@ -90,7 +91,19 @@ def twin(case: int, design_seed: int, fidelity: str, lab: dict, replicates: int,
                              "predicted": c["predicted"]} for k, c in pick["checks"].items()},
             "q2": {k: m["q2"] for k, m in out["fit"]["models"].items()},  # the surrogates the pick rests on
             "recovered": recovered, "pinned": ident["pinned"], "free": ident["free"], "words": ident["words"],
-            "wall_s": time.perf_counter() - t0}
+            "hidden_point_chance": hidden_point_chance(lab, replicates), "wall_s": time.perf_counter() - t0}
+
+
+def hidden_point_chance(lab: dict, replicates: int) -> float:
+    """The chance that the hidden point itself verifies congruent: per target, the mean of ``replicates`` new
+    runs against the lab's mean, both drawn with the lab runs' scatter (normal), within Delta; targets
+    independent.  The ceiling of the verdict, whatever the calibration does."""
+    chance = 1.0
+    for runs in lab.values():
+        runs = np.asarray(runs, dtype=float)
+        sd = runs.std(ddof=1) * np.sqrt(1 / replicates + 1 / len(runs))
+        chance *= float(2 * stats.norm.cdf(TOLERANCE * abs(runs.mean()) / sd) - 1) if sd > 0 else 1.0
+    return chance
 
 
 def render(data: dict) -> None:
@@ -101,14 +114,19 @@ def render(data: dict) -> None:
              "study (design, screening, sequential rounds, verification), not the lab's.", ""]
     groups: dict = {}
     for rec in data["twins"]:
-        groups.setdefault((rec["fidelity"], rec["case"]), []).append(rec)
-    lines += ["| fidelity | factors | design seeds | runs (goal) | congruent | largest recovery error per factor |",
-              "|---|---|---|---|---|---|"]
-    for (fidelity, case), recs in sorted(groups.items()):
+        groups.setdefault((rec["fidelity"], rec["case"], tuple(rec["lab"])), []).append(rec)
+    lines += ["| fidelity | factors | targets | design seeds | runs (goal) | congruent | the hidden point's own chance "
+              "| largest recovery error per factor |", "|---|---|---|---|---|---|---|---|"]
+    for (fidelity, case, targets), recs in sorted(groups.items()):
         runs = sorted(r["runs"] for r in recs)
         worst = ", ".join(f"{f} {max(abs(r['recovered'][f]['error']) for r in recs):.1%}" for f in recs[0]["recovered"])
-        lines.append(f"| {fidelity} | {case} | {len(recs)} | {runs[0]}-{runs[-1]}, median {float(np.median(runs)):g} "
-                     f"({recs[0]['goal_runs']}) | {sum(r['congruent'] for r in recs)} of {len(recs)} | {worst} |")
+        chance = f"{recs[0]['hidden_point_chance']:.2f}" if "hidden_point_chance" in recs[0] else "-"
+        lines.append(f"| {fidelity} | {case} | {', '.join(targets)} | {len(recs)} | {runs[0]}-{runs[-1]}, median "
+                     f"{float(np.median(runs)):g} ({recs[0]['goal_runs']}) | {sum(r['congruent'] for r in recs)} of "
+                     f"{len(recs)} | {chance} | {worst} |")
+    lines += ["", "*The hidden point's own chance*: the probability that a verification at the hidden parameters "
+              "themselves lands within every Δ, from the lab runs' scatter (the mean of the verification's "
+              "replicates against the lab's mean): the ceiling of the verdict whatever the calibration does."]
     lines.append("")
     for rec in sorted(data["twins"], key=lambda r: (r["fidelity"], r["case"], r["design_seed"])):
         errors = ", ".join(f"{f} {v['error']:+.1%}" for f, v in rec["recovered"].items())

@@ -16,12 +16,16 @@ BOUNDS = {
 HIDDEN_CODED = {"young_modulus_Pa": 0.45, "bond_tensile_strength_Pa": 0.35, "bond_shear_strength_Pa": -0.2,
                 "stiffness_ratio": -0.3, "friction_coefficient": 0.1}
 CCD = {"name": "rsm", "design": "central_composite", "face": "faced", "center": 1}
-CASES = {  # factors, targets, plans, the run goal (issue: <= 12, 20, 30 runs to a verified congruent point)
+# factors, targets, plans, the run goal (issue: <= 12, 20, 30 runs to a verified congruent point).  The third
+# target, the share of the breaks in tension, tells the bond tensile from the shear strength: at the hidden
+# point 0.59 with a seed CV of 2.4 %; the broken-bond fraction, the third target before it, scatters by 13 %
+# between packings (5 seeds), more than the 5 % Delta (docs/benchmarks/twin_experiment.md)
+CASES = {
     2: (["young_modulus_Pa", "bond_tensile_strength_Pa"], ["tensile_strength_Pa", "apparent_young_modulus_Pa"],
         [CCD], 12),
     3: (["young_modulus_Pa", "bond_tensile_strength_Pa", "bond_shear_strength_Pa"],
-        ["tensile_strength_Pa", "apparent_young_modulus_Pa", "broken_bond_fraction"], [CCD], 20),
-    5: (list(BOUNDS), ["tensile_strength_Pa", "apparent_young_modulus_Pa", "broken_bond_fraction"],
+        ["tensile_strength_Pa", "apparent_young_modulus_Pa", "tensile_break_share"], [CCD], 20),
+    5: (list(BOUNDS), ["tensile_strength_Pa", "apparent_young_modulus_Pa", "tensile_break_share"],
         [{"name": "screen", "design": "definitive_screening"}, {**CCD, "factors_from": "screen"}], 30),
 }
 

@@ -23,7 +23,7 @@ from doe.screening import interaction_effects, lenth, main_effects
 from dem_cal.errors import StageOrderError
 from dem_cal.results import results_frame
 from dem_cal.study import Study, is_screening
-from surrogates import PolynomialSurface, kriging, quality, standard_terms
+from surrogates import TRANSFORMS, PolynomialSurface, kriging, quality, standard_terms
 
 WALL_TIME = "wall_time_s"
 MIN_ANOVA_DOF = 3  # below this, t-tests have too little power: Lenth's method instead
@@ -167,7 +167,8 @@ def build_surrogate(study: Study, frame: pd.DataFrame, response: str, condition:
     ladder = ["quadratic", "interaction", "linear"]
     candidates = ladder[ladder.index(terms):] if isinstance(terms, str) else [terms]
     chosen = study.surrogate["transform"]
-    transforms = {"none": [None], "log": ["log"], "auto": [None, "log"] if np.all(y > 0) else [None]}[chosen]
+    transforms = {"none": [None], "log": ["log"], "logit": ["logit"],
+                  "auto": [None] + [t for t in ("log", "logit") if TRANSFORMS[t][2](y)]}[chosen]
     for candidate in candidates:
         if not isinstance(candidate, str) or candidate == "linear" or \
                 len(y) > len(standard_terms(len(factors), candidate)):

@@ -261,9 +261,10 @@ def fit_cmd(st: study_mod.Study) -> None:
 
 
 def _show_fit(st: study_mod.Study, res: dict) -> None:
+    from surrogates import SCALE_NAMES  # loaded with the fit already
     for key, m in res["models"].items():
-        fitted_on = "ln y" if m.get("transform") == "log" else "y   "
-        click.echo(f"{key:40s} runs {m['runs']:3d}  {fitted_on}  R2 {m.get('r2', float('nan')):7.3f}  "
+        fitted_on = SCALE_NAMES.get(m.get("transform"), "y")
+        click.echo(f"{key:40s} runs {m['runs']:3d}  {fitted_on:7s}  R2 {m.get('r2', float('nan')):7.3f}  "
                    f"Q2 {m.get('q2', float('nan')):7.3f}  Kriging Q2 {m.get('kriging_q2', float('nan')):7.3f}")
     for why in res.get("skipped", []):
         click.echo(f"no surrogate for {why}", err=True)

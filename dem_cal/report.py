@@ -25,6 +25,7 @@ from dem_cal.calibration import MATERIAL_PICK  # noqa: E402
 from dem_cal.results import results_frame  # noqa: E402
 from dem_cal.study import Study  # noqa: E402
 from dem_cal.units import engineering, scale_for  # noqa: E402
+from surrogates import SCALE_NAMES  # noqa: E402
 
 PANEL_IN = 3.2   # width of one panel, inches
 MAX_COLUMNS = 3  # panels per row: a figure stays within the page (~1000 px at 110 dpi)
@@ -325,7 +326,9 @@ def _pure_error_text(m: dict) -> str:
     sigma, dof = m.get("pure_error_sigma"), m.get("pure_error_dof") or 0
     if sigma is None or dof < 1 or not np.isfinite(sigma):
         return "-"
-    return f"{100 * sigma:.1f} % ({dof})" if m.get("transform") == "log" else f"{sigma:.3g} ({dof})"
+    if m.get("transform") == "log":
+        return f"{100 * sigma:.1f} % ({dof})"
+    return f"{sigma:.3g}{' on logit y' if m.get('transform') == 'logit' else ''} ({dof})"
 
 
 SNAPSHOT_FRAGMENT_COLOURS = 12  # up to this many fragments are told apart by colour; more are coloured by size
@@ -591,7 +594,7 @@ def _surrogate_section(figs: _Figures, study: Study, fitted: dict | None) -> dic
     if not fitted:
         return {"title": "Surrogates", "blocks": [_text("not run (dem-cal fit)")]}
     quality = pd.DataFrame([{"model": k, "runs": m["runs"], "terms": len(m.get("terms", [])) or None,
-                             "fitted on": {"log": "ln y", "none": "y"}.get(m.get("transform"), "y"),
+                             "fitted on": SCALE_NAMES.get(m.get("transform"), "y"),
                              "R2": m.get("r2"), "adj R2": m.get("adj_r2"), "Q2": m.get("q2"),
                              "RMSE": m.get("rmse"), "CV RMSE": m.get("cv_rmse"),
                              "Kriging Q2": m.get("kriging_q2"),

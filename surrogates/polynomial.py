@@ -14,7 +14,9 @@ that spans a factor of several over the box is often closer to a polynomial in
 its logarithm, and its scatter closer to constant there): the statistics are
 those of the fit of ln y, ``predict`` returns exp of it (the median), and
 ``q2_natural_`` is Q^2 of the leave-one-out predictions back on the scale of y,
-the number to compare the two fits by.
+the number to compare the two fits by.  ``response_transform="logit"`` fits ln(y / (1 - y)) of a share
+in (0, 1) (the share of bonds broken in tension: a sigmoid in ln(strength ratio), which the logit turns into
+a near-linear function of log-coded strengths, where a polynomial in y bends through 0 and 1).
 """
 from __future__ import annotations
 
@@ -25,7 +27,15 @@ import numpy as np
 from scipy import stats
 from sklearn.base import BaseEstimator, RegressorMixin
 from sklearn.linear_model import LinearRegression
+from scipy.special import expit, logit
 from sklearn.utils.validation import check_is_fitted, check_X_y
+
+# response transforms: (forward y -> model scale, back, the y the forward takes)
+TRANSFORMS = {None: (np.asarray, np.asarray, lambda y: np.isfinite(y).all()),
+              "log": (np.log, np.exp, lambda y: bool(np.all(y > 0))),
+              "logit": (logit, expit, lambda y: bool(np.all((y > 0) & (y < 1))))}
+TRANSFORM_DOMAIN = {"log": "y > 0", "logit": "0 < y < 1"}
+SCALE_NAMES = {"none": "y", "log": "ln y", "logit": "logit y"}  # what a stored fit's "transform" was fitted on
 
 Term = tuple[int, ...]  # factor indices, repeated for powers: (0, 0) is a^2, (0, 1) is a*b, () the intercept
 
@@ -119,14 +129,17 @@ class PolynomialSurface(RegressorMixin, BaseEstimator):
                              f"Got {self.selection!r} instead.")
         if not 0 < self.alpha_to_remove < 1:
             raise ValueError(f"The 'alpha_to_remove' parameter must be in (0, 1). Got {self.alpha_to_remove!r}.")
-        if self.response_transform not in (None, "log"):
-            raise ValueError(f"The 'response_transform' parameter of PolynomialSurface must be None or 'log'. "
-                             f"Got {self.response_transform!r} instead.")
+        if self.response_transform not in TRANSFORMS:
+            raise ValueError(f"The 'response_transform' parameter of PolynomialSurface must be None, 'log' or "
+                             f"'logit'. Got {self.response_transform!r} instead.")
         X, y = check_X_y(X, y, y_numeric=True)
-        if self.response_transform == "log":
-            if not np.all(y > 0):
-                raise ValueError(f"A log response transform needs y > 0. Got min(y) = {y.min():g}.")
-            natural, y = y, np.log(y)
+        natural = y
+        if self.response_transform is not None:
+            forward, _, takes = TRANSFORMS[self.response_transform]
+            if not takes(y):
+                raise ValueError(f"A {self.response_transform} response transform needs "
+                                 f"{TRANSFORM_DOMAIN[self.response_transform]}. Got y in [{y.min():g}, {y.max():g}].")
+            y = forward(y)
         self.n_features_in_ = X.shape[1]
         names = self._names(X.shape[1])
         terms = (standard_terms(X.shape[1], self.terms) if isinstance(self.terms, str)
@@ -162,7 +175,7 @@ class PolynomialSurface(RegressorMixin, BaseEstimator):
         with np.errstate(divide="ignore", invalid="ignore"):
             loo = y - (y - design_matrix(X, self.terms_) @ self.coef_) / np.clip(1 - self.leverage_, 1e-12, None)
         self.loo_prediction_ = self._back(loo)
-        observed = natural if self.response_transform == "log" else y
+        observed = natural
         sst = float(((observed - observed.mean()) ** 2).sum())
         self.q2_natural_ = (1 - float(((observed - self.loo_prediction_) ** 2).sum()) / sst
                             if sst > 0 and np.isfinite(self.press_) else np.nan)
@@ -170,7 +183,7 @@ class PolynomialSurface(RegressorMixin, BaseEstimator):
 
     def _back(self, z: np.ndarray) -> np.ndarray:
         """Model scale -> the scale of y."""
-        return np.exp(z) if self.response_transform == "log" else z
+        return TRANSFORMS[self.response_transform][1](z)
 
     def _fit_terms(self, X: np.ndarray, y: np.ndarray, terms: list[Term]) -> None:
         A = design_matrix(X, terms)
@@ -253,10 +266,12 @@ class PolynomialSurface(RegressorMixin, BaseEstimator):
 
     def probability_within(self, X, low: float, high: float, replicates: int) -> np.ndarray:
         """P(low <= the mean of ``replicates`` new runs <= high) at each row of X, from the t variable of
-        ``predict_std`` (with the log transform, the geometric mean, and the bounds taken to ln)."""
+        ``predict_std``, the bounds taken to the model's scale (with the log transform, of the geometric mean)."""
         mean, sd = self.predict_std(X, replicates)
         if self.response_transform == "log":
             low, high = np.log(max(low, 1e-300)), np.log(high)
+        elif self.response_transform == "logit":
+            low, high = logit(min(max(low, 0.0), 1.0)), logit(min(max(high, 0.0), 1.0))
         with np.errstate(divide="ignore", invalid="ignore"):
             p = stats.t.cdf((high - mean) / sd, self.dof_resid_) - stats.t.cdf((low - mean) / sd, self.dof_resid_)
         return np.where(sd > 0, p, ((mean >= low) & (mean <= high)).astype(float))

@@ -14,7 +14,7 @@ from scipy import stats
 from sklearn.model_selection import KFold, cross_val_predict
 
 from surrogates.kriging import kriging, loo_prediction
-from surrogates.polynomial import PolynomialSurface, pure_error
+from surrogates.polynomial import TRANSFORMS, PolynomialSurface, pure_error
 from surrogates.sensitivity import sobol_indices
 
 
@@ -42,7 +42,7 @@ def quality(model, X: np.ndarray, y: np.ndarray, factors: Sequence[str], folds: 
     out: dict = {"runs": n, "factors": list(factors)}
     if isinstance(model, PolynomialSurface):
         m = model
-        scale = np.log if m.response_transform == "log" else np.asarray  # the scale the model was fitted on
+        scale = TRANSFORMS[m.response_transform][0]  # the scale the model was fitted on
         # r2, adj_r2, rmse, coefficients: of the fit on its own scale; q2: on the response's scale, the gate's
         out.update({"terms": m.term_names_, "coef": m.coef_.tolist(), "stderr": m.stderr_.tolist(),
                     "p_values": m.p_values_.tolist(), "r2": m.r2_, "adj_r2": m.adj_r2_, "q2": m.q2_natural_,

@@ -1,6 +1,7 @@
 """Polynomial surfaces: exact recovery, honest intervals, low Q^2 when overfitted, clear errors."""
 import numpy as np
 import pytest
+from scipy.special import expit
 from sklearn.base import clone
 
 import doe
@@ -140,8 +141,27 @@ def test_a_log_fit_wins_on_a_power_law_with_multiplicative_scatter_and_its_proba
     assert np.mean(p) == pytest.approx(np.mean(hit), abs=0.03)
     with pytest.raises(ValueError, match="A log response transform needs y > 0"):
         PolynomialSurface("linear", response_transform="log").fit(x, y - 10.0)
-    with pytest.raises(ValueError, match="must be None or 'log'"):
+    with pytest.raises(ValueError, match="must be None, 'log' or 'logit'"):
         PolynomialSurface("linear", response_transform="sqrt").fit(x, y)
+
+
+def test_a_logit_fit_wins_on_a_share_that_saturates_and_its_probabilities_stay_in_the_unit_interval():
+    """A share of breaks in one mode, expit(3 a - 3 b) with scatter 0.1 on the logit scale: it runs from
+    0.0025 to 0.9975 over the box, a quadratic in y bends through it, a linear model in logit y is exact in
+    the mean; Q^2 on the scale of y says so, the fit gets the coefficients back, and the probability of a
+    band around a prediction is a probability.  A share of exactly 0 or 1 is refused by name."""
+    rng = np.random.default_rng(11)
+    x = np.vstack([doe.central_composite(["a", "b"], face="faced", center=1).coded] * 2)
+    y = expit(3.0 * x[:, 0] - 3.0 * x[:, 1] + rng.normal(0, 0.1, len(x)))
+    plain = PolynomialSurface("quadratic").fit(x, y)
+    share = PolynomialSurface("linear", response_transform="logit").fit(x, y)
+    assert share.q2_natural_ > 0.99 > plain.q2_natural_
+    assert share.coef_ == pytest.approx([0.0, 3.0, -3.0], abs=0.1)
+    assert share.predict(np.array([[1.0, -1.0]]))[0] == pytest.approx(expit(6.0), abs=1e-3)
+    p = share.probability_within(np.array([[0.1, 0.0], [1.0, -1.0]]), 0.5, 1.0, replicates=2)
+    assert 0.5 < p[0] < 1.0 and 0.99 < p[1] <= 1.0  # a share of 0.57 predicted, the band from 0.5 up
+    with pytest.raises(ValueError, match="A logit response transform needs 0 < y < 1"):
+        PolynomialSurface("linear", response_transform="logit").fit(x, np.where(y > 0.9, 1.0, y))
 
 
 def test_replicated_points_give_the_run_scatter_and_the_lack_of_fit_stays_in_a_mean_of_new_runs():

@@ -104,6 +104,14 @@ def bond_section(r1, r2, bond_radius_ratio):
     return rb, area, 0.25 * area * rb * rb, 0.5 * area * rb * rb
 
 
+def tension_share(tension_breaks, shear_breaks):
+    """The share of the broken bonds that broke in tension, with half a break added to each mode (the
+    Haldane-Anscombe estimate): inside (0, 1) even when every bond broke one way, so that a logit surrogate
+    can fit it where the strength ratio drives it to one end; the half is < 0.05 % of a specimen's ~1,000
+    breaks."""
+    return (tension_breaks + 0.5) / (tension_breaks + shear_breaks + 1.0)
+
+
 def hertz_mindlin(restitution):
     """The contact of unbonded spheres: (Ip2, Law2) of Hertz-Mindlin with viscous damping from ``restitution``."""
     from yade.wrapper import Ip2_FrictMat_FrictMat_MindlinPhys, Law2_ScGeom_MindlinPhys_Mindlin, MatchMaker

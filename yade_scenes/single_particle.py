@@ -322,6 +322,8 @@ def respond(ctx, p, table, curves, pooled, cell):
         "median_specific_energy_J_kg": med("specific_energy_J_kg"),
         "tensile_bond_breaks": float(sum(r["tension_breaks"] for r in table)),
         "shear_bond_breaks": float(sum(r["shear_breaks"] for r in table)),
+        "tensile_break_share": bonds.tension_share(sum(r["tension_breaks"] for r in table),
+                                                   sum(r["shear_breaks"] for r in table)),
         "broken_bond_fraction": float(np.mean([r["broken_bond_fraction"] for r in table])),
         "product_p50_m": float(np.interp(0.5, psd, sieves)),
         **counts,

@@ -199,6 +199,7 @@ class Specimen:
         b = self.bonder
         return {"broken_bond_fraction": (b.tension_breaks + b.shear_breaks) / float(self.bond_count),
                 "tensile_bond_breaks": b.tension_breaks, "shear_bond_breaks": b.shear_breaks,
+                "tensile_break_share": bonds.tension_share(b.tension_breaks, b.shear_breaks),
                 "particle_count": len(self.spheres), "bond_count": self.bond_count}
 
     def outcome(self, stop, responses, diagnostics, disp_limit_m):
