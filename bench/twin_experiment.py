@@ -13,11 +13,12 @@ hardly depend on, which the report should name as free.
 Results go to bench/results/twin_experiment.json (one record per case, seed and fidelity; a rerun
 replaces its own records) and docs/benchmarks/twin_experiment.md is rendered from it.
 
-    .venv/bin/python bench/twin_experiment.py [--cases 2 3 5] [--design-seeds 1 2 3] [--fidelity default]
+    .venv/bin/python bench/twin_experiment.py [--cases 2 3 5] [--design-seeds 1 2 3] [--fidelity default] [--keep DIR]
 """
 from __future__ import annotations
 
 import argparse
+import contextlib
 import datetime
 import json
 import platform
@@ -146,6 +147,17 @@ def render(data: dict) -> None:
     PAGE.write_text("\n".join(lines) + "\n")
 
 
+@contextlib.contextmanager
+def folder(keep: Path | None, name: str):
+    """``keep``/``name`` (made, kept), or a temporary folder removed afterwards."""
+    if keep is None:
+        with tempfile.TemporaryDirectory(prefix=f"dem-cal-{name}-") as tmp:
+            yield Path(tmp)
+        return
+    (keep / name).mkdir(parents=True, exist_ok=True)
+    yield keep / name
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cases", type=int, nargs="+", default=[2, 3, 5], choices=sorted(CASES))
@@ -153,19 +165,19 @@ def main() -> None:
     ap.add_argument("--fidelity", default="default")
     ap.add_argument("--lab-seeds", type=int, default=3, help="packings the hidden point's lab mean is taken over")
     ap.add_argument("--replicates", type=int, default=2, help="verification seeds (and design packings)")
+    ap.add_argument("--keep", type=Path, help="keep the lab runs and the twins' study folders here (else temporary)")
     args = ap.parse_args()
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True,
                             text=True).stdout.strip() or "unknown"  # a copy of the tree has no .git
     data = json.loads(RESULTS.read_text()) if RESULTS.exists() else {"twins": []}
     for case in args.cases:
         t0 = time.perf_counter()
-        with tempfile.TemporaryDirectory(prefix="dem-cal-twin-lab-") as tmp:
-            lab = lab_values(hidden_point(case), CASES[case][1], args.fidelity,
-                             lab_seeds(args.lab_seeds), Path(tmp))
+        with folder(args.keep, f"lab{case}") as tmp:
+            lab = lab_values(hidden_point(case), CASES[case][1], args.fidelity, lab_seeds(args.lab_seeds), tmp)
         lab_wall = time.perf_counter() - t0  # counted once per case: its design seeds share the lab
         for seed in args.design_seeds:
-            with tempfile.TemporaryDirectory(prefix="dem-cal-twin-") as tmp:
-                rec = twin(case, seed, args.fidelity, lab, args.replicates, Path(tmp))
+            with folder(args.keep, f"twin{case}_seed{seed}") as tmp:
+                rec = twin(case, seed, args.fidelity, lab, args.replicates, tmp)
             rec.update(lab_wall_s=lab_wall, date=datetime.date.today().isoformat(), commit=commit, machine=platform.node())
             print(json.dumps({k: rec[k] for k in ("case", "design_seed", "runs", "congruent", "pinned")}))
             data["twins"] = [r for r in data["twins"] if (r["case"], r["design_seed"], r["fidelity"])

@@ -215,15 +215,18 @@ def next_step(point: dict) -> str:
 
 PINNED_SHARE = 0.5     # a factor is pinned when the plausible set spans less than this share of its range
 TRADE_OFF_R = 0.6      # |correlation| of two factors within the plausible set that reads as a trade-off
-RULED_OUT = 0.05       # a point is ruled out where a target's mean lies within its Delta with less chance
+RULED_OUT = 0.05       # a point is ruled out where a target's band misses the 95 % interval of its mean
 
 
 def identifiability(study: Study, obj: Objectives, pick: np.ndarray) -> dict:
     """Which factors the calibrated targets pin, from the surrogates and their uncertainty.
 
-    The plausible set is sampled: Sobol points of the coded box that no target rules out, i.e. where the
-    chance that the model's mean response lies within the target's Delta, from the surrogate's uncertainty
-    of its fitted mean (a Gaussian process's, its nugget included), is at least RULED_OUT for every target.  The point predictions alone (the congruent
+    The plausible set is sampled: Sobol points of the coded box that no target rules out, i.e. where every
+    target's band y_ref +- Delta meets the 1 - RULED_OUT interval of the surrogate's mean response
+    (``Objectives.compatible``).  A polynomial's uncertainty of its mean there is its own or its
+    leave-one-out error beyond the pure error, whichever is larger: a 3-factor twin's report pinned a bond
+    strength the truth lay 70 % from, on the quadratic's own uncertainty, which holds no error of its form
+    (docs/robust_pick.md).  The point predictions alone (the congruent
     set, ``congruent_share``) pin a factor on a coefficient the noise put there as readily as on a real
     effect.  Per factor, the share of its range the set spans (pinned below PINNED_SHARE); the factors'
     correlations within the set (trade-offs); and the local sensitivity matrix at the pick, d(y_j/Delta_j)/dx
@@ -233,7 +236,7 @@ def identifiability(study: Study, obj: Objectives, pick: np.ndarray) -> dict:
     deltas = obj.deltas
     y_hat = np.column_stack([obj.predict(t.key, box) for t in obj.targets])
     congruent = np.all(np.abs(y_hat - obj.y_bar) <= deltas, axis=1)
-    inside = np.all(obj.congruence_probability(box, 0)[1] >= RULED_OUT, axis=1) | congruent
+    inside = np.all(obj.compatible(box, 1 - RULED_OUT), axis=1) | congruent
     free = [f.name for f in study.factors if f.name not in obj.factors]  # no surrogate uses them
     span = {}
     for j, name in enumerate(obj.factors):

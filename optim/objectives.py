@@ -92,6 +92,23 @@ class Objectives:
         per = np.column_stack(per)
         return np.prod(per, axis=1), per
 
+    def compatible(self, X: np.ndarray, level: float) -> np.ndarray:
+        """Whether each target's band y_ref +- Delta meets the ``level`` interval of its surrogate's mean at
+        each row of X (columns in the order of ``targets``): a polynomial's with its leave-one-out error as
+        the least uncertainty of its mean (``PolynomialSurface.predict_std``), a Gaussian process's normal
+        one, nugget included.  However uncertain a surrogate, the point its mean passes through stays."""
+        out = []
+        for t in self.targets:
+            model, Xs = self.models[t.key].model, np.asarray(X)[:, self._columns[t.key]]
+            if hasattr(model, "mean_interval"):
+                low, high = model.mean_interval(Xs, level)
+            else:
+                mean, sd = model.predict(Xs, return_std=True)
+                half = stats.norm.ppf(1 - (1 - level) / 2) * sd
+                low, high = mean - half, mean + half
+            out.append((high >= t.value - t.delta) & (low <= t.value + t.delta))
+        return np.column_stack(out)
+
     def eps(self, X: np.ndarray) -> np.ndarray:
         """The normalised errors eps_j at the rows of X (columns in the order of ``targets``)."""
         return normalised_error(np.column_stack([self.predict(t.key, X) for t in self.targets]), self.y_bar)

@@ -239,9 +239,13 @@ class PolynomialSurface(RegressorMixin, BaseEstimator):
     def predict(self, X) -> np.ndarray:
         return self._back(design_matrix(self._checked(X), self.terms_) @ self.coef_)
 
-    def predict_std(self, X, replicates: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    def predict_std(self, X, replicates: int | None = None,
+                    cross_validated: bool = False) -> tuple[np.ndarray, np.ndarray]:
         """(mean, standard deviation) of the prediction on the model's scale (ln y with the log transform):
-        of the fitted mean, or with ``replicates`` of the mean of that many new runs.  A new mean adds the
+        of the fitted mean, or with ``replicates`` of the mean of that many new runs.  ``cross_validated``
+        keeps the fitted mean's variance at least at the leave-one-out mean square error beyond the pure error
+        (all of it without replicated points): the error of the model's form (a quadratic through a kink),
+        which the fit's own uncertainty, exact only for the right form, does not hold.  A new mean adds the
         runs' own scatter over sqrt(replicates) and the model's lack of fit, which replicates do not
         average away: with two or more degrees of freedom of pure error (replicated points) the scatter is
         the pure error and the lack of fit what the residual variance holds beyond it; without, the whole
@@ -249,6 +253,9 @@ class PolynomialSurface(RegressorMixin, BaseEstimator):
         variable."""
         A = design_matrix(self._checked(X), self.terms_)
         var = self.sigma_ ** 2 * np.einsum("ij,jk,ik->i", A, self._xtx_inv, A)
+        if cross_validated and np.isfinite(self.press_):  # a saturated design has no leave-one-out error
+            pure = self.pure_error_sigma_ ** 2 if self.pure_error_dof_ >= 2 else 0.0
+            var = np.maximum(var, self.press_ / len(self.leverage_) - pure)
         if replicates:
             if self.pure_error_dof_ >= 2:
                 scatter = self.pure_error_sigma_ ** 2
@@ -263,6 +270,13 @@ class PolynomialSurface(RegressorMixin, BaseEstimator):
         mean, sd = self.predict_std(X, replicates=1)
         half = stats.t.ppf(1 - (1 - level) / 2, self.dof_resid_) * sd
         return self._back(mean), self._back(mean - half), self._back(mean + half)
+
+    def mean_interval(self, X, level: float = 0.95, cross_validated: bool = True) -> tuple[np.ndarray, np.ndarray]:
+        """The ``level`` interval of the model's mean response at each row of X (not of a new run), on the
+        scale of y; ``cross_validated`` as in ``predict_std``."""
+        mean, sd = self.predict_std(X, cross_validated=cross_validated)
+        half = stats.t.ppf(1 - (1 - level) / 2, max(self.dof_resid_, 1)) * sd
+        return self._back(mean - half), self._back(mean + half)
 
     def probability_within(self, X, low: float, high: float, replicates: int) -> np.ndarray:
         """P(low <= the mean of ``replicates`` new runs <= high) at each row of X, from the t variable of

@@ -95,3 +95,39 @@ def test_a_limit_penalises_only_where_its_prediction_exceeds_it_and_counts_once(
     assert np.allclose(obj.penalty(X), [0.0, 0.0, 0.0, PENALTY * 0.5 / 1.5])
     f1 = obj.problems()["f1"](X)[:, 0]
     assert np.allclose(f1, [0.5, 0.0, 0.25, 0.5 + PENALTY / 3])
+
+
+def test_the_plausible_set_holds_the_truth_where_a_quadratic_bends_through_a_kink():
+    """y1 = 2 + min(a, b) (a strength set by the weaker of two bond strengths) fitted by a quadratic on a
+    5 x 5 grid (Q^2 0.95), y2 = 2 + b by a line, Delta 2 %, 400 hidden points at random: every hidden point
+    stays compatible with both targets (the fit's own uncertainty of its mean, without the leave-one-out
+    error, left 11.5 % of them out), and the exact y2 still pins b to a few % of its range."""
+    from types import SimpleNamespace
+
+    from dem_cal.calibration import sobol_box
+    from optim.objectives import Objectives, Target
+    from surrogates import PolynomialSurface
+
+    rng = np.random.default_rng(3)
+    grid = np.linspace(-1.0, 1.0, 5)
+    x = np.array([[a, b] for a in grid for b in grid])
+
+    def responses(X):
+        return 2.0 + np.minimum(X[:, 0], X[:, 1]), 2.0 + X[:, 1]
+
+    y1, y2 = responses(x)
+    models = {"y1": SimpleNamespace(factors=["a", "b"], model=PolynomialSurface("quadratic").fit(
+                  x, y1 + rng.normal(0, 0.005, len(x)))),
+              "y2": SimpleNamespace(factors=["a", "b"], model=PolynomialSurface("linear").fit(
+                  x, y2 + rng.normal(0, 0.005, len(x))))}
+
+    def problem(hidden):
+        h1, h2 = (float(v[0]) for v in responses(hidden[None, :]))
+        return Objectives(["a", "b"], models, [Target("y1", h1, 0.02 * h1), Target("y2", h2, 0.02 * h2)])
+
+    hidden = rng.uniform(-1.0, 1.0, (400, 2))
+    assert all(problem(h).compatible(h[None, :], 0.95).all() for h in hidden)
+    box = sobol_box(2, 4096, 7)
+    for h in ([0.2, 0.6], [0.6, 0.2], [-0.5, 0.5]):
+        inside = problem(np.array(h)).compatible(box, 0.95).all(axis=1)
+        assert np.ptp(box[inside, 1]) / 2 < 0.1
