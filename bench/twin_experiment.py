@@ -92,7 +92,7 @@ def twin(case: int, design_seed: int, fidelity: str, lab: dict, replicates: int,
                              "predicted": c["predicted"]} for k, c in pick["checks"].items()},
             "q2": {k: m["q2"] for k, m in out["fit"]["models"].items()},  # the surrogates the pick rests on
             "recovered": recovered, "pinned": ident["pinned"], "free": ident["free"], "words": ident["words"],
-            "hidden_point_chance": hidden_point_chance(lab, replicates), "wall_s": time.perf_counter() - t0}
+            "replicates": replicates, "wall_s": time.perf_counter() - t0}
 
 
 def hidden_point_chance(lab: dict, replicates: int) -> float:
@@ -116,12 +116,13 @@ def render(data: dict) -> None:
     groups: dict = {}
     for rec in data["twins"]:
         groups.setdefault((rec["fidelity"], rec["case"], tuple(rec["lab"])), []).append(rec)
-    lines += ["| fidelity | factors | targets | design seeds | runs (goal) | congruent | the hidden point's own chance "
-              "| largest recovery error per factor |", "|---|---|---|---|---|---|---|---|"]
-    for (fidelity, case, targets), recs in sorted(groups.items()):
+    lines += ["| fidelity | factors | targets (the lab's seed CV) | design seeds | runs (goal) | congruent "
+              "| the hidden point's own chance | largest recovery error per factor |", "|---|---|---|---|---|---|---|---|"]
+    for (fidelity, case, _), recs in sorted(groups.items()):  # the records before "replicates" was kept used 2
+        targets = [f"{t} ({np.std(v['runs'], ddof=1) / abs(v['mean']):.1%})" for t, v in recs[0]["lab"].items()]
         runs = sorted(r["runs"] for r in recs)
         worst = ", ".join(f"{f} {max(abs(r['recovered'][f]['error']) for r in recs):.1%}" for f in recs[0]["recovered"])
-        chance = f"{recs[0]['hidden_point_chance']:.2f}" if "hidden_point_chance" in recs[0] else "-"
+        chance = f"{hidden_point_chance({t: v['runs'] for t, v in recs[0]['lab'].items()}, recs[0].get('replicates', 2)):.2f}"
         lines.append(f"| {fidelity} | {case} | {', '.join(targets)} | {len(recs)} | {runs[0]}-{runs[-1]}, median "
                      f"{float(np.median(runs)):g} ({recs[0]['goal_runs']}) | {sum(r['congruent'] for r in recs)} of "
                      f"{len(recs)} | {chance} | {worst} |")

@@ -54,6 +54,20 @@ def test_tensile_strength_rises_with_bond_strength(factorial):
         assert high > 1.3 * low, (low, high)
 
 
+def test_the_share_of_tension_breaks_falls_as_the_bonds_grow_strong_in_tension_against_shear(factorial):
+    """With the shear strength fixed (40 MPa), a bond three times as strong in tension (10 -> 30 MPa) breaks
+    in shear more often; the share is (tension + 0.5) / (all + 1) of the run's break counts."""
+    study, _, frame = factorial
+    shares = {}
+    for _, row in frame.iterrows():
+        r = json.loads((run_dir_of(study, row.run_id) / "result.json").read_text())["responses"]
+        tension, shear = r["tensile_bond_breaks"], r["shear_bond_breaks"]
+        assert r["tensile_break_share"] == pytest.approx((tension + 0.5) / (tension + shear + 1.0))
+        shares[(row.young_modulus_Pa, row.bond_tensile_strength_Pa)] = r["tensile_break_share"]
+    for modulus in {e for e, _ in shares}:
+        assert shares[(modulus, 3.0e7)] < shares[(modulus, 1.0e7)] - 0.05, shares
+
+
 def test_stiffness_and_apparent_modulus_rise_with_young_modulus(factorial):
     _, _, frame = factorial
     for _, level in frame.groupby("bond_tensile_strength_Pa"):
