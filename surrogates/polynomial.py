@@ -25,9 +25,9 @@ from typing import Sequence
 
 import numpy as np
 from scipy import stats
+from scipy.special import expit, logit
 from sklearn.base import BaseEstimator, RegressorMixin
 from sklearn.linear_model import LinearRegression
-from scipy.special import expit, logit
 from sklearn.utils.validation import check_is_fitted, check_X_y
 
 # response transforms: (forward y -> model scale, back, the y the forward takes)
@@ -241,7 +241,7 @@ class PolynomialSurface(RegressorMixin, BaseEstimator):
 
     def predict_std(self, X, replicates: int | None = None,
                     cross_validated: bool = False) -> tuple[np.ndarray, np.ndarray]:
-        """(mean, standard deviation) of the prediction on the model's scale (ln y with the log transform):
+        """(mean, standard deviation) of the prediction on the model's scale (ln y or logit y when transformed):
         of the fitted mean, or with ``replicates`` of the mean of that many new runs.  ``cross_validated``
         keeps the fitted mean's variance at least at the leave-one-out mean square error beyond the pure error
         (all of it without replicated points): the error of the model's form (a quadratic through a kink),
