@@ -52,6 +52,12 @@ def cli_in_process(*args) -> subprocess.CompletedProcess:
 requires_yade = pytest.mark.yade
 
 
+def shares_a_long_run(test):
+    """A real-YADE test on a module's run of more than a minute (the scene page names its cost): the slow
+    tier, which CI runs."""
+    return requires_yade(pytest.mark.slow(test))
+
+
 def write_study(folder: Path, data: dict, name: str = "study.yaml") -> Path:
     path = folder / name
     path.write_text(yaml.safe_dump(data, sort_keys=False))

@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from conftest import SCENES, requires_yade
+from conftest import SCENES, requires_yade, shares_a_long_run
 
 sys.path.insert(0, str(SCENES))
 import crusher_chamber as cc  # noqa: E402
@@ -72,8 +72,7 @@ def short_run(tmp_path_factory):
     return try_scene("cone_crusher", sets, "test", 1, tmp_path_factory.mktemp("cone"), 1800)
 
 
-@requires_yade
-@pytest.mark.slow  # shares a run of more than a minute (the scene page names its cost)
+@shares_a_long_run
 def test_the_mantle_yade_moves_keeps_the_close_and_open_side_settings(short_run):
     out = short_run
     assert out["status"] == "ok", out.get("reason")
@@ -94,8 +93,7 @@ def test_the_mantle_yade_moves_keeps_the_close_and_open_side_settings(short_run)
     assert rate == pytest.approx(ECCENTRIC_HZ, rel=0.01)
 
 
-@requires_yade
-@pytest.mark.slow  # shares a run of more than a minute (the scene page names its cost)
+@shares_a_long_run
 def test_a_short_run_feeds_crushes_and_discharges_fragments(short_run):
     out = short_run
     assert out["status"] == "ok", out.get("reason")
@@ -145,15 +143,13 @@ def test_a_short_run_feeds_crushes_and_discharges_fragments(short_run):
         assert (pieces.groupby(key).piece_size_m.nunique() == 1).all()
 
 
-@requires_yade
-@pytest.mark.slow  # shares a run of more than a minute (the scene page names its cost)
+@shares_a_long_run
 def test_the_mantle_force_beats_at_the_eccentric_frequency(short_run):
     r = short_run["responses"]
     assert r["pressure_frequency_Hz"] == pytest.approx(ECCENTRIC_HZ, rel=0.15)
 
 
-@requires_yade
-@pytest.mark.slow  # shares a run of more than a minute (the scene page names its cost)
+@shares_a_long_run
 def test_a_free_mantle_spins_by_the_rocks_torque_and_yade_turns_it_so(short_run):
     out = short_run
     assert out["status"] == "ok", out.get("reason")

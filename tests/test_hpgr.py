@@ -8,7 +8,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from conftest import ROOT, SCENES, requires_yade
+from conftest import ROOT, SCENES, requires_yade, shares_a_long_run
 
 sys.path.insert(0, str(SCENES))
 import hpgr_machine as hm  # noqa: E402
@@ -146,8 +146,7 @@ def short_run(tmp_path_factory):
     return try_scene("hpgr", {"max_time_s": 0.18, "steady_start_s": 0.12}, "test", 2, work, 1200)
 
 
-@requires_yade
-@pytest.mark.slow  # shares a run of more than a minute (the scene page names its cost)
+@shares_a_long_run
 def test_a_short_run_opens_the_floating_roll_and_passes_material(short_run):
     out = short_run
     assert out["status"] == "ok", out.get("reason")
@@ -173,8 +172,7 @@ def test_a_short_run_opens_the_floating_roll_and_passes_material(short_run):
     assert passed.passed_mass_kg.is_monotonic_increasing and passed.passed_mass_kg.iloc[-1] > 0
 
 
-@requires_yade
-@pytest.mark.slow  # shares a run of more than a minute (the scene page names its cost)
+@shares_a_long_run
 def test_the_pressure_map_of_a_real_run_adds_up_to_the_roll_force(short_run):
     import json
 
@@ -191,8 +189,7 @@ def test_the_pressure_map_of_a_real_run_adds_up_to_the_roll_force(short_run):
     assert -0.05 < peak < 0.4  # the pressure peaks just above the neutral line
 
 
-@requires_yade
-@pytest.mark.slow  # shares a run of more than a minute (the scene page names its cost)
+@shares_a_long_run
 def test_the_drive_torques_are_the_shear_stresses_arm_and_add_up_to_the_power(short_run):
     """Each roll's drive torque is -R tau A summed over its pressure map (a normal stress has no arm): the
     roll drives the bed in on the feed side of the neutral angle and takes some back below it. The two
