@@ -14,6 +14,7 @@ Results go to bench/results/twin_experiment.json (one record per case, seed and 
 replaces its own records) and docs/benchmarks/twin_experiment.md is rendered from it.
 
     .venv/bin/python bench/twin_experiment.py [--cases 2 3 5] [--design-seeds 1 2 3] [--fidelity default] [--keep DIR]
+        [--beyond-goal RUNS]
 """
 from __future__ import annotations
 
@@ -37,23 +38,33 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path[:0] = [str(ROOT), str(ROOT / "bench")]
 
 from dem_cal import all_stages, load_study, status, try_scene  # noqa: E402
+from dem_cal.calibration import sequential_validate  # noqa: E402
 from twins import BOUNDS, CASES, TOLERANCE, hidden_point, lab_seeds  # noqa: E402
 
 RESULTS = ROOT / "bench" / "results" / "twin_experiment.json"
 PAGE = ROOT / "docs" / "benchmarks" / "twin_experiment.md"
 def lab_values(hidden: dict, targets: list[str], fidelity: str, seeds: list[int], folder: Path) -> dict:
-    """The twin's lab: YADE at the hidden point over ``seeds`` packings, two runs at a time."""
+    """The twin's lab: YADE at the hidden point over ``seeds`` packings, two runs at a time; kept in
+    ``folder``/lab.json, read back when a kept folder already holds the same lab."""
+    kept = folder / "lab.json"
+    key = {"hidden": hidden, "targets": targets, "fidelity": fidelity, "seeds": seeds}
+    if kept.exists() and json.loads(kept.read_text())["key"] == key:
+        return json.loads(kept.read_text())["lab"]
     with ThreadPoolExecutor(2) as pool:
         runs = list(pool.map(lambda seed: try_scene("brazilian", hidden, fidelity, seed, folder / str(seed), 3600),
                              seeds))
     bad = [r for r in runs if r["status"] != "ok"]
     if bad:
         raise SystemExit(f"the hidden point failed in YADE: {bad[0].get('reason')}")
-    return {t: [r["responses"][t] for r in runs] for t in targets}
+    lab = {t: [r["responses"][t] for r in runs] for t in targets}
+    kept.write_text(json.dumps({"key": key, "lab": lab}))
+    return lab
 
 
-def twin(case: int, design_seed: int, fidelity: str, lab: dict, replicates: int, folder: Path) -> dict:
-    """One twin against ``lab`` (the hidden point's runs, shared by the design seeds of a case)."""
+def twin(case: int, design_seed: int, fidelity: str, lab: dict, replicates: int, folder: Path,
+         beyond_goal: int = 0) -> dict:
+    """One twin against ``lab`` (the hidden point's runs, shared by the design seeds of a case); not
+    congruent within its goal, ``beyond_goal`` more runs of sequential rounds, recorded apart."""
     factors, targets, plans, goal = CASES[case]
     hidden = hidden_point(case)
     t0 = time.perf_counter()
@@ -77,22 +88,33 @@ def twin(case: int, design_seed: int, fidelity: str, lab: dict, replicates: int,
     path = folder / f"{data['name']}.yaml"
     path.write_text(yaml.safe_dump(data, sort_keys=False))
     study = load_study(path)
-    out = all_stages(study)
-    val, cal = out["validate"], out["calibrate"]
+    all_stages(study)
+    rec = {"case": case, "design_seed": design_seed, "fidelity": fidelity, "goal_runs": goal,
+           "lab_runs": len(next(iter(lab.values()))), "lab": {t: {"mean": float(np.mean(v)), "runs": v} for t, v in lab.items()},
+           **verdict(study, hidden), "replicates": replicates, "wall_s": time.perf_counter() - t0}
+    if beyond_goal and not rec["congruent"]:  # how many runs it takes when the goal's are not enough
+        sequential_validate(study, study.calibration["budget"] + beyond_goal)
+        rec["beyond_goal"] = {"extra_budget": beyond_goal, **verdict(study, hidden),
+                              "wall_s": time.perf_counter() - t0}
+    return rec
+
+
+def verdict(study, hidden: dict) -> dict:
+    """A twin study's verdict as its store holds it: runs, rounds, the verified checks of the robust pick, the
+    surrogates' Q^2, the recovered factors and what the identifiability report pins."""
+    with study.store() as store:
+        val, cal, fitted = (store.analysis(stage) for stage in ("validate", "calibrate", "fit"))
     counts = status(study).counts
     pick = val["points"]["max_probability"]
-    recovered = {f: {"hidden": hidden[f], "recovered": pick["natural"][f],
-                     "error": pick["natural"][f] / hidden[f] - 1} for f in factors}
     ident = cal["identifiability"]
-    return {"case": case, "design_seed": design_seed, "fidelity": fidelity, "goal_runs": goal,
-            "runs": int(counts.get("ok", 0) + counts.get("failed", 0)), "failed_runs": int(counts.get("failed", 0)),
-            "lab_runs": len(next(iter(lab.values()))), "congruent": bool(pick["congruent"]), "rounds": len(val.get("rounds", [])),
-            "lab": {t: {"mean": float(np.mean(v)), "runs": v} for t, v in lab.items()},
+    return {"runs": int(counts.get("ok", 0) + counts.get("failed", 0)), "failed_runs": int(counts.get("failed", 0)),
+            "congruent": bool(pick["congruent"]), "rounds": len(val.get("rounds", [])),
             "verified": {k: {"y_sim_mean": c["y_sim_mean"], "y_ref": c["y_ref"], "eps": c["eps"],
                              "predicted": c["predicted"]} for k, c in pick["checks"].items()},
-            "q2": {k: m["q2"] for k, m in out["fit"]["models"].items()},  # the surrogates the pick rests on
-            "recovered": recovered, "pinned": ident["pinned"], "free": ident["free"], "words": ident["words"],
-            "replicates": replicates, "wall_s": time.perf_counter() - t0}
+            "q2": {k: m["q2"] for k, m in fitted["models"].items()},  # the surrogates the pick rests on
+            "recovered": {f: {"hidden": v, "recovered": pick["natural"][f], "error": pick["natural"][f] / v - 1}
+                          for f, v in hidden.items()},
+            "pinned": ident["pinned"], "free": ident["free"], "words": ident["words"]}
 
 
 def hidden_point_chance(lab: dict, replicates: int) -> float:
@@ -145,6 +167,14 @@ def render(data: dict) -> None:
                   f"recovered {errors}; pinned: {', '.join(rec['pinned']) or 'none'}; "
                   + (f"surrogates' Q2: {q2}; " if q2 else "")
                   + (f"predicted at the pick: {predicted}; " if predicted else "") + wall]
+        beyond = rec.get("beyond_goal")
+        if beyond:
+            lines[-1] += (f"; **beyond the goal** (a budget of {beyond['extra_budget']} more runs): {beyond['runs']} runs, "
+                          f"{beyond['rounds']} sequential round(s), "
+                          f"{'congruent' if beyond['congruent'] else 'NOT congruent'} (eps of the verified mean: "
+                          + ", ".join(f"{k} {v['eps']:.3f}" for k, v in beyond["verified"].items()) + "); recovered "
+                          + ", ".join(f"{f} {v['error']:+.1%}" for f, v in beyond["recovered"].items())
+                          + f"; pinned: {', '.join(beyond['pinned']) or 'none'}; {beyond['wall_s'] / 60:.1f} min in all")
     PAGE.write_text("\n".join(lines) + "\n")
 
 
@@ -166,7 +196,10 @@ def main() -> None:
     ap.add_argument("--fidelity", default="default")
     ap.add_argument("--lab-seeds", type=int, default=3, help="packings the hidden point's lab mean is taken over")
     ap.add_argument("--replicates", type=int, default=2, help="verification seeds (and design packings)")
-    ap.add_argument("--keep", type=Path, help="keep the lab runs and the twins' study folders here (else temporary)")
+    ap.add_argument("--keep", type=Path, help="keep the lab runs and the twins' study folders here (else temporary); "
+                    "a rerun on a kept folder reuses its lab and its runs")
+    ap.add_argument("--beyond-goal", type=int, default=0,
+                    help="runs of sequential rounds beyond the goal for a twin not congruent within it (recorded apart)")
     args = ap.parse_args()
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True,
                             text=True).stdout.strip() or "unknown"  # a copy of the tree has no .git
@@ -178,7 +211,7 @@ def main() -> None:
         lab_wall = time.perf_counter() - t0  # counted once per case: its design seeds share the lab
         for seed in args.design_seeds:
             with folder(args.keep, f"twin{case}_seed{seed}") as tmp:
-                rec = twin(case, seed, args.fidelity, lab, args.replicates, tmp)
+                rec = twin(case, seed, args.fidelity, lab, args.replicates, tmp, args.beyond_goal)
             rec.update(lab_wall_s=lab_wall, date=datetime.date.today().isoformat(), commit=commit, machine=platform.node())
             print(json.dumps({k: rec[k] for k in ("case", "design_seed", "runs", "congruent", "pinned")}))
             data["twins"] = [r for r in data["twins"] if (r["case"], r["design_seed"], r["fidelity"])

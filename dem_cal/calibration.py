@@ -331,12 +331,14 @@ def sequential_validate(study: Study, budget: int, on_event=None) -> dict:
     design condition, refit, recalibrate and verify again.  Each round is a plan ``@round<i>`` in the store.
     A budget too small for a full batch buys a smaller one (down to one point) rather than none: a
     15-point CCD with two verification seeds inside a 20-run goal leaves 3 runs, one point and its
-    verification."""
+    verification.  The budget counts the rounds already in the store: run again, the loop goes on from its
+    last round (``@round<i+1>``) with what the budget has left, and a raised budget buys more rounds."""
+    with study.store() as store:
+        rounds = list((store.analysis("validate") or {}).get("rounds", []))
     result = validate(study, on_event=on_event)
-    used, round_ = 0, 0
+    used, round_ = sum(r["runs"] for r in rounds), max((r["round"] for r in rounds), default=0)
     jobs = max(1, int(study.executor.get("jobs") or 1))
     replicates = study.calibration["replicates"]
-    rounds = []
     while study.factors and not any(result["congruent"].values()):  # a card's rock has nothing to move
         verification = len(result["congruent"]) * len(study.conditions) * replicates
         batch_size = min(jobs, (budget - used - verification) // len(study.design_conditions))

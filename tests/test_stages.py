@@ -149,6 +149,39 @@ def test_a_budget_short_of_a_full_batch_buys_a_smaller_round(tmp_path, fault_sce
     assert [(r["points"], r["runs"]) for r in res["rounds"]] == [(1, 2)] and res["round_runs"] == 2
 
 
+
+def test_sequential_rounds_run_again_go_on_from_the_last_round_within_the_budget(tmp_path, fault_scenes):
+    """A target no point reaches (y = 10 where y = x^2 <= 4) never verifies: with a budget of 2 one round;
+    the same call again buys nothing (the budget counts the stored rounds); a budget of 4 buys round 2 as
+    plan @round2, and round 1's point stays in its plan."""
+    from dem_cal.calibration import sequential_validate
+    from dem_cal.store import Store
+
+    data = {"name": "again", "scene": "faulty", "factors": [{"name": "x", "low": 0.0, "high": 2.0, "unit": "m"}],
+            "plans": [{"name": "lhs", "design": "latin_hypercube", "n": 3, "seed": 2}],
+            "surrogate": {"kind": "kriging", "q2_threshold": -1.0e6},
+            "calibration": {"replicates": 1, "nsga2": {"pop_size": 12, "generations": 10}},
+            "targets": [{"response": "y", "value": 10.0, "unit": "-", "tolerance": 0.01}],
+            "executor": {"jobs": 2}}
+    st = load_study(write_study(tmp_path, data))
+    run(st)
+    fit(st)
+    calibrate(st)
+    first = sequential_validate(st, 2)
+    assert [r["round"] for r in first["rounds"]] == [1] and not any(first["congruent"].values())
+
+    def round_points(store, plan):
+        return [p["natural"] for p in store.plan_points(plan)]
+
+    with Store(st.study_dir / "store.sqlite") as store:
+        points = round_points(store, "@round1")
+    assert sequential_validate(st, 2)["rounds"] == first["rounds"]
+    more = sequential_validate(st, 4)
+    assert [r["round"] for r in more["rounds"]] == [1, 2] and more["round_runs"] == 4
+    with Store(st.study_dir / "store.sqlite") as store:
+        assert round_points(store, "@round1") == points and len(round_points(store, "@round2")) == 1
+
+
 def test_identifiability_names_the_factor_the_target_does_not_depend_on(tmp_path, fault_scenes):
     """y = x^2 does not depend on sleep_s: the target pins x (the plausible set spans ~1 % of its range) and
     leaves sleep_s free over its whole range; the local sensitivity has rank 1 of 2."""
