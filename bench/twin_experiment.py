@@ -37,7 +37,7 @@ from scipy import stats
 ROOT = Path(__file__).resolve().parent.parent
 sys.path[:0] = [str(ROOT), str(ROOT / "bench")]
 
-from dem_cal import all_stages, load_study, status, try_scene  # noqa: E402
+from dem_cal import all_stages, load_study, try_scene  # noqa: E402
 from dem_cal.calibration import sequential_validate  # noqa: E402
 from twins import BOUNDS, CASES, TOLERANCE, hidden_point, lab_seeds  # noqa: E402
 
@@ -104,10 +104,11 @@ def verdict(study, hidden: dict) -> dict:
     surrogates' Q^2, the recovered factors and what the identifiability report pins."""
     with study.store() as store:
         val, cal, fitted = (store.analysis(stage) for stage in ("validate", "calibrate", "fit"))
-    counts = status(study).counts
+        counts = store.counts(every_run=True)
     pick = val["points"]["max_probability"]
     ident = cal["identifiability"]
     return {"runs": int(counts.get("ok", 0) + counts.get("failed", 0)), "failed_runs": int(counts.get("failed", 0)),
+            "runs_counted": "every run",
             "congruent": bool(pick["congruent"]), "rounds": len(val.get("rounds", [])),
             "verified": {k: {"y_sim_mean": c["y_sim_mean"], "y_ref": c["y_ref"], "eps": c["eps"],
                              "predicted": c["predicted"]} for k, c in pick["checks"].items()},
@@ -129,12 +130,22 @@ def hidden_point_chance(lab: dict, replicates: int) -> float:
     return chance
 
 
+def yade_runs(rec: dict) -> int:
+    """Every YADE run of a twin's study.  Records without ``runs_counted`` counted the final plans' runs only,
+    which miss the verification each sequential round replaced (``replicates`` runs a round)."""
+    if rec.get("runs_counted") == "every run":
+        return rec["runs"]
+    return rec["runs"] + rec["rounds"] * rec.get("replicates", 2)
+
+
 def render(data: dict) -> None:
     """docs/benchmarks/twin_experiment.md from the benchmark's JSON."""
     lines = ["# Twin experiments (`bench/twin_experiment.py`)", "",
              "Generated from `bench/results/twin_experiment.json` by the benchmark. The lab is YADE at hidden "
              "parameters (the mean of its lab runs, Δ 5 % on every target); runs count every YADE run of the "
-             "study (design, screening, sequential rounds, verification), not the lab's.", ""]
+             "study (design, screening, sequential rounds, verification), not the lab's. Records before 2026-12-25 "
+             "counted the runs of the study's final plans, which miss each sequential round's replaced verification; "
+             "its replicates are added back here (`yade_runs`).", ""]
     groups: dict = {}
     for rec in data["twins"]:
         groups.setdefault((rec["fidelity"], rec["case"], tuple(rec["lab"])), []).append(rec)
@@ -142,7 +153,7 @@ def render(data: dict) -> None:
               "| the hidden point's own chance | largest recovery error per factor |", "|---|---|---|---|---|---|---|---|"]
     for (fidelity, case, _), recs in sorted(groups.items()):  # the records before "replicates" was kept used 2
         targets = [f"{t} ({np.std(v['runs'], ddof=1) / abs(v['mean']):.1%})" for t, v in recs[0]["lab"].items()]
-        runs = sorted(r["runs"] for r in recs)
+        runs = sorted(yade_runs(r) for r in recs)
         worst = ", ".join(f"{f} {max(abs(r['recovered'][f]['error']) for r in recs):.1%}" for f in recs[0]["recovered"])
         chance = f"{hidden_point_chance({t: v['runs'] for t, v in recs[0]['lab'].items()}, recs[0].get('replicates', 2)):.2f}"
         lines.append(f"| {fidelity} | {case} | {', '.join(targets)} | {len(recs)} | {runs[0]}-{runs[-1]}, median "
@@ -161,7 +172,7 @@ def render(data: dict) -> None:
                 f"{rec['lab_wall_s'] / 60:.1f} min)" if "lab_wall_s" in rec
                 else f"{rec['wall_s'] / 60:.1f} min with the lab runs")
         lines += [f"- **{rec['case']} factors, design seed {rec['design_seed']}** ({rec['fidelity']}, "
-                  f"{rec['date']}, commit `{rec['commit']}`): {rec['runs']} runs (goal {rec['goal_runs']}), "
+                  f"{rec['date']}, commit `{rec['commit']}`): {yade_runs(rec)} runs (goal {rec['goal_runs']}), "
                   f"{rec['rounds']} sequential round(s), {'congruent' if rec['congruent'] else 'NOT congruent'} "
                   f"(eps of the verified mean: {eps}); "
                   f"recovered {errors}; pinned: {', '.join(rec['pinned']) or 'none'}; "
@@ -169,7 +180,7 @@ def render(data: dict) -> None:
                   + (f"predicted at the pick: {predicted}; " if predicted else "") + wall]
         beyond = rec.get("beyond_goal")
         if beyond:
-            lines[-1] += (f"; **beyond the goal** (a budget of {beyond['extra_budget']} more runs): {beyond['runs']} runs, "
+            lines[-1] += (f"; **beyond the goal** (a budget of {beyond['extra_budget']} more runs): {yade_runs(beyond)} runs, "
                           f"{beyond['rounds']} sequential round(s), "
                           f"{'congruent' if beyond['congruent'] else 'NOT congruent'} (eps of the verified mean: "
                           + ", ".join(f"{k} {v['eps']:.3f}" for k, v in beyond["verified"].items()) + "); recovered "

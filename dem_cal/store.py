@@ -165,9 +165,13 @@ class Store:
             out.append(d)
         return out
 
-    def counts(self) -> dict[str, int]:
-        rows = self.db.execute("SELECT r.status, COUNT(DISTINCT r.run_id) FROM runs r JOIN jobs j "
-                               "ON j.run_id=r.run_id GROUP BY r.status").fetchall()
+    def counts(self, every_run: bool = False) -> dict[str, int]:
+        """Runs by state: of the current plans' jobs, or with ``every_run`` every run the store holds (an
+        earlier pick's verification, which the next round's replaced, included: the YADE runs a study cost)."""
+        query = ("SELECT status, COUNT(*) FROM runs GROUP BY status" if every_run else
+                 "SELECT r.status, COUNT(DISTINCT r.run_id) FROM runs r JOIN jobs j ON j.run_id=r.run_id "
+                 "GROUP BY r.status")
+        rows = self.db.execute(query).fetchall()
         counts = {s: 0 for s in RUN_STATES}
         counts.update({r[0]: r[1] for r in rows})
         return counts

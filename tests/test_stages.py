@@ -153,7 +153,8 @@ def test_a_budget_short_of_a_full_batch_buys_a_smaller_round(tmp_path, fault_sce
 def test_sequential_rounds_run_again_go_on_from_the_last_round_within_the_budget(tmp_path, fault_scenes):
     """A target no point reaches (y = 10 where y = x^2 <= 4) never verifies: with a budget of 2 one round;
     the same call again buys nothing (the budget counts the stored rounds); a budget of 4 buys round 2 as
-    plan @round2, and round 1's point stays in its plan."""
+    plan @round2, and round 1's point stays in its plan; the store counts every run it made, an earlier
+    pick's verification included."""
     from dem_cal.calibration import sequential_validate
     from dem_cal.store import Store
 
@@ -180,6 +181,8 @@ def test_sequential_rounds_run_again_go_on_from_the_last_round_within_the_budget
     assert [r["round"] for r in more["rounds"]] == [1, 2] and more["round_runs"] == 4
     with Store(st.study_dir / "store.sqlite") as store:
         assert round_points(store, "@round1") == points and len(round_points(store, "@round2")) == 1
+        every = store.counts(every_run=True)
+        assert every["ok"] == len(list((st.study_dir / "runs").iterdir())) >= store.counts()["ok"]
 
 
 def test_identifiability_names_the_factor_the_target_does_not_depend_on(tmp_path, fault_scenes):
