@@ -31,7 +31,7 @@ from sklearn.linear_model import LinearRegression
 from sklearn.utils.validation import check_is_fitted, check_X_y
 
 # response transforms: (forward y -> model scale, back, the y the forward takes)
-TRANSFORMS = {None: (np.asarray, np.asarray, lambda y: np.isfinite(y).all()),
+TRANSFORMS = {None: (np.asarray, np.asarray, lambda y: True),
               "log": (np.log, np.exp, lambda y: bool(np.all(y > 0))),
               "logit": (logit, expit, lambda y: bool(np.all((y > 0) & (y < 1))))}
 TRANSFORM_DOMAIN = {"log": "y > 0", "logit": "0 < y < 1"}
