@@ -43,22 +43,24 @@ from twins import BOUNDS, CASES, TOLERANCE, hidden_point, lab_seeds  # noqa: E40
 
 RESULTS = ROOT / "bench" / "results" / "twin_experiment.json"
 PAGE = ROOT / "docs" / "benchmarks" / "twin_experiment.md"
-def lab_values(hidden: dict, targets: list[str], fidelity: str, seeds: list[int], folder: Path) -> dict:
-    """The twin's lab: YADE at the hidden point over ``seeds`` packings, two runs at a time; kept in
-    ``folder``/lab.json, read back when a kept folder already holds the same lab."""
+def lab_values(hidden: dict, targets: list[str], fidelity: str, seeds: list[int], folder: Path) -> tuple[dict, float]:
+    """The twin's lab: YADE at the hidden point over ``seeds`` packings, two runs at a time, and its wall
+    time; kept in ``folder``/lab.json, read back when a kept folder already holds the same lab."""
     kept = folder / "lab.json"
     key = {"hidden": hidden, "targets": targets, "fidelity": fidelity, "seeds": seeds}
     if kept.exists() and json.loads(kept.read_text())["key"] == key:
-        return json.loads(kept.read_text())["lab"]
+        stored = json.loads(kept.read_text())
+        return stored["lab"], stored["wall_s"]
+    t0 = time.perf_counter()
     with ThreadPoolExecutor(2) as pool:
         runs = list(pool.map(lambda seed: try_scene("brazilian", hidden, fidelity, seed, folder / str(seed), 3600),
                              seeds))
     bad = [r for r in runs if r["status"] != "ok"]
     if bad:
         raise SystemExit(f"the hidden point failed in YADE: {bad[0].get('reason')}")
-    lab = {t: [r["responses"][t] for r in runs] for t in targets}
-    kept.write_text(json.dumps({"key": key, "lab": lab}))
-    return lab
+    lab, wall = {t: [r["responses"][t] for r in runs] for t in targets}, time.perf_counter() - t0
+    kept.write_text(json.dumps({"key": key, "lab": lab, "wall_s": wall}))
+    return lab, wall
 
 
 def twin(case: int, design_seed: int, fidelity: str, lab: dict, replicates: int, folder: Path,
@@ -216,10 +218,8 @@ def main() -> None:
                             text=True).stdout.strip() or "unknown"  # a copy of the tree has no .git
     data = json.loads(RESULTS.read_text()) if RESULTS.exists() else {"twins": []}
     for case in args.cases:
-        t0 = time.perf_counter()
-        with folder(args.keep, f"lab{case}") as tmp:
-            lab = lab_values(hidden_point(case), CASES[case][1], args.fidelity, lab_seeds(args.lab_seeds), tmp)
-        lab_wall = time.perf_counter() - t0  # counted once per case: its design seeds share the lab
+        with folder(args.keep, f"lab{case}") as tmp:  # its wall counted once per case: the design seeds share it
+            lab, lab_wall = lab_values(hidden_point(case), CASES[case][1], args.fidelity, lab_seeds(args.lab_seeds), tmp)
         for seed in args.design_seeds:
             with folder(args.keep, f"twin{case}_seed{seed}") as tmp:
                 rec = twin(case, seed, args.fidelity, lab, args.replicates, tmp, args.beyond_goal)
