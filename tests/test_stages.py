@@ -128,26 +128,32 @@ def test_sequential_rounds_add_points_where_verification_is_likely_until_it_is_c
     assert abs(x * x / 2.25 - 1) <= 0.01
 
 
+def calibrated_square_study(folder, target: float):
+    """y = x^2 on x in [0, 2], Kriging through three LHS points, two jobs, one verification seed: fitted and
+    calibrated against y = ``target`` +- 1 %."""
+    data = {"name": "rounds", "scene": "faulty", "factors": [{"name": "x", "low": 0.0, "high": 2.0, "unit": "m"}],
+            "plans": [{"name": "lhs", "design": "latin_hypercube", "n": 3, "seed": 2}],
+            "surrogate": {"kind": "kriging", "q2_threshold": -1.0e6},
+            "calibration": {"replicates": 1, "nsga2": {"pop_size": 12, "generations": 10}},
+            "targets": [{"response": "y", "value": target, "unit": "-", "tolerance": 0.01}],
+            "executor": {"jobs": 2}}
+    st = load_study(write_study(folder, data))
+    run(st)
+    fit(st)
+    calibrate(st)
+    return st
+
+
 def test_a_budget_short_of_a_full_batch_buys_a_smaller_round(tmp_path, fault_scenes):
     """Two jobs and one verification seed make a full round cost 3 runs; a budget of 2 buys one point and
     its verification, and a budget of 1 (nothing left after the verification) none."""
     from dem_cal.calibration import sequential_validate
 
-    data = {"name": "short", "scene": "faulty", "factors": [{"name": "x", "low": 0.0, "high": 2.0, "unit": "m"}],
-            "plans": [{"name": "lhs", "design": "latin_hypercube", "n": 3, "seed": 2}],
-            "surrogate": {"kind": "kriging", "q2_threshold": -1.0e6},
-            "calibration": {"replicates": 1, "budget": 2, "nsga2": {"pop_size": 12, "generations": 10}},
-            "targets": [{"response": "y", "value": 2.25, "unit": "-", "tolerance": 0.01}],
-            "executor": {"jobs": 2}}
-    st = load_study(write_study(tmp_path, data))
-    run(st)
-    fit(st)
-    calibrate(st)
+    st = calibrated_square_study(tmp_path, 2.25)
     assert validate(st)["congruent"] == {"max_probability": False}
     assert sequential_validate(st, 1)["rounds"] == []
     res = sequential_validate(st, 2)
     assert [(r["points"], r["runs"]) for r in res["rounds"]] == [(1, 2)] and res["round_runs"] == 2
-
 
 
 def test_sequential_rounds_run_again_go_on_from_the_last_round_within_the_budget(tmp_path, fault_scenes):
@@ -158,16 +164,7 @@ def test_sequential_rounds_run_again_go_on_from_the_last_round_within_the_budget
     from dem_cal.calibration import sequential_validate
     from dem_cal.store import Store
 
-    data = {"name": "again", "scene": "faulty", "factors": [{"name": "x", "low": 0.0, "high": 2.0, "unit": "m"}],
-            "plans": [{"name": "lhs", "design": "latin_hypercube", "n": 3, "seed": 2}],
-            "surrogate": {"kind": "kriging", "q2_threshold": -1.0e6},
-            "calibration": {"replicates": 1, "nsga2": {"pop_size": 12, "generations": 10}},
-            "targets": [{"response": "y", "value": 10.0, "unit": "-", "tolerance": 0.01}],
-            "executor": {"jobs": 2}}
-    st = load_study(write_study(tmp_path, data))
-    run(st)
-    fit(st)
-    calibrate(st)
+    st = calibrated_square_study(tmp_path, 10.0)
     first = sequential_validate(st, 2)
     assert [r["round"] for r in first["rounds"]] == [1] and not any(first["congruent"].values())
 
