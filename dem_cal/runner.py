@@ -57,12 +57,20 @@ def check_yade(python: str = YADE_PYTHON) -> Path:
     return Path(next(f for f in folders if os.path.exists(f))).parent.parent
 
 
-def _die_with_parent() -> None:
-    """In the child: get SIGKILL when the coordinator dies (kill -9 included)."""
-    try:
-        ctypes.CDLL("libc.so.6", use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
-    except OSError:
-        pass
+def _die_with(parent_pid: int):
+    """A preexec_fn: in the child, get SIGKILL when the coordinator dies (kill -9 included).
+
+    The coordinator may die between the fork and the prctl call; the signal is then never sent,
+    so the child checks that its parent is still the coordinator and ends itself if not.
+    """
+    def arm() -> None:
+        try:
+            ctypes.CDLL("libc.so.6", use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
+        except OSError:
+            pass
+        if os.getppid() != parent_pid:
+            os._exit(1)
+    return arm
 
 
 def _kill_tree(proc: subprocess.Popen) -> None:
@@ -123,7 +131,7 @@ def _execute(run_dir: Path, scene_script, threads: int, timeout_s: float, cache_
         try:
             proc = subprocess.Popen([python, str(scene_script), str(run_dir)], cwd=run_dir, env=env,
                                     stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
-                                    start_new_session=True, preexec_fn=_die_with_parent)
+                                    start_new_session=True, preexec_fn=_die_with(os.getpid()))
         except OSError as exc:
             return _outcome("failed", "crash", f"cannot start {python}: {exc}", t0, None, log_path)
         with _LIVE_LOCK:

@@ -13,7 +13,7 @@ import pytest
 
 from conftest import DEM_CAL, requires_yade, write_study
 from dem_cal import load_study, run, status
-from dem_cal.runner import execute_run, write_params
+from dem_cal.runner import _die_with, execute_run, write_params
 from dem_cal.scenes import load_scene
 
 
@@ -102,3 +102,11 @@ def test_a_second_run_on_a_busy_study_refuses(tmp_path, fault_scenes):
     assert waited.returncode == 0 and "2 already done" in waited.stdout
     assert json.loads(subprocess.run([*DEM_CAL, "status", "--json", str(path)], env=env, capture_output=True,
                                      text=True).stdout)["counts"]["ok"] == 2
+
+
+def test_a_child_whose_coordinator_died_before_it_could_arm_ends_itself():
+    """The race behind an orphan: the coordinator dies between fork and prctl, so no signal comes."""
+    gone = subprocess.Popen(["sleep", "30"], preexec_fn=_die_with(os.getpid() + 1))  # a parent that is not ours
+    assert gone.wait(timeout=10) == 1
+    alive = subprocess.Popen(["sleep", "0.2"], preexec_fn=_die_with(os.getpid()))
+    assert alive.wait(timeout=10) == 0
