@@ -162,8 +162,10 @@ def test_ctrl_c_cancels_the_dask_batch_and_a_rerun_resumes(tmp_path, fault_scene
     path = write_study(tmp_path, study)
     runs = tmp_path / "studies" / "interrupt" / "runs"
     env = {**os.environ, "DEM_CAL_SCENES_DIR": str(fault_scenes)}
+    # SIGINT as a terminal's foreground process gets it: a shell's background job (as a CI may run the suite)
+    # inherits SIGINT ignored, and Python keeps an inherited SIG_IGN
     batch = subprocess.Popen([*DEM_CAL, "run", str(path)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                             text=True, env=env)
+                             text=True, env=env, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.time() + 120
     while time.time() < deadline and not list(runs.glob("*/result.json")):
         time.sleep(0.2)
