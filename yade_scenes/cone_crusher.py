@@ -58,9 +58,6 @@ SPIN = ("set", "free")
 FEED_LAYER = 1.5  # rock spacings: the thickness of the hopper's top layer new rocks are placed in
 OWED_ROCKS = 4  # the feeder holds back at most this many rocks' mass while the feed layer has no room
 EVERY = 10  # steps between the mantle control's calls
-# Liner facets share a mask bit the collider avoids between bodies of equal masks: facets never meet
-# each other (2,658 facet-facet pairs were listed and looked at every step), rocks (mask 1) meet them.
-LINER_MASK, LINERS_APART = 0b11, 0b10
 
 
 def revolution_facets(points_rz, theta, material, tilt_to=None, k=None, fixed=True):
@@ -70,7 +67,8 @@ def revolution_facets(points_rz, theta, material, tilt_to=None, k=None, fixed=Tr
     tris = cc.revolution_triangles(points_rz, theta)
     if tilt_to is not None:
         tris = cc.tilt(tris.reshape(-1, 3), k.pivot[2], k.gamma, tilt_to).reshape(tris.shape)
-    return [utils.facet([tuple(v) for v in tri], material=material, fixed=fixed, mask=LINER_MASK) for tri in tris]
+    return [utils.facet([tuple(v) for v in tri], material=material, fixed=fixed, mask=scene_kit.MACHINE_MASK)
+            for tri in tris]
 
 
 def build_chamber(k, p, liner, side):
@@ -97,7 +95,8 @@ def build_chamber(k, p, liner, side):
         e = np.array([math.cos(az), math.sin(az), 0.0])
         quad = [e * 0.0 + (0, 0, z_lo), e * r_hi + (0, 0, z_lo), e * r_hi + (0, 0, z_hi), e * 0.0 + (0, 0, z_hi)]
         for tri in ((0, 1, 2), (0, 2, 3)):
-            O.bodies.append(utils.facet([tuple(quad[i]) for i in tri], material=side, fixed=True, mask=LINER_MASK))
+            O.bodies.append(utils.facet([tuple(quad[i]) for i in tri], material=side, fixed=True,
+                                        mask=scene_kit.MACHINE_MASK))
     return mantle_id, list(members)
 
 
@@ -367,7 +366,7 @@ def engines(bonder, mindlin, r_min):
     return [
         ForceResetter(),
         InsertionSortCollider([bonder.aabb, Bo1_Facet_Aabb()], verletDist=0.2 * r_min,
-                              avoidSelfInteractionMask=LINERS_APART),
+                              avoidSelfInteractionMask=scene_kit.MACHINE_PARTS_APART),
         InteractionLoop([bonder.ig2, Ig2_Facet_Sphere_ScGeom()], bonder.ip2s + [mindlin],
                         bonder.laws + [Law2_ScGeom_MindlinPhys_Mindlin()]),
         PyRunner(command="cone_mantle_control()", iterPeriod=EVERY, initRun=True),

@@ -79,7 +79,8 @@ def roll_clump(m, centre_x, y0, y1, mat, segments):
     facets = []
     for a, b, c, d in hpgr_machine.roll_facet_vertices(m.R, y0, y1, segments):
         for tri in ((a, b, c), (a, c, d)):
-            f = utils.facet([tuple(np.add(v, (centre_x, 0, 0))) for v in tri], material=mat, wire=True)
+            f = utils.facet([tuple(np.add(v, (centre_x, 0, 0))) for v in tri], material=mat, wire=True,
+                             mask=scene_kit.MACHINE_MASK)
             f.state.mass, f.state.inertia = 1.0, (1.0, 1.0, 1.0)  # a clump needs mass; the roll is kinematic
             facets.append(f)
     clump, members = O.bodies.appendClumped(facets)
@@ -90,7 +91,7 @@ def roll_clump(m, centre_x, y0, y1, mat, segments):
 def quad(a, b, c, d, mat):
     from yade import utils
 
-    return [utils.facet([a, b, c], material=mat, wire=True), utils.facet([a, c, d], material=mat, wire=True)]
+    return [utils.facet(tri, material=mat, wire=True, mask=scene_kit.MACHINE_MASK) for tri in ([a, b, c], [a, c, d])]
 
 
 def build_machine(m, p, roll_mat, side_mat, z_top, d_max):
@@ -111,10 +112,10 @@ def build_machine(m, p, roll_mat, side_mat, z_top, d_max):
     chute = []
     for x in (-xw, xw):
         chute += quad((x, y0, z_low), (x, y1, z_low), (x, y1, z_top), (x, y0, z_top), roll_mat)
-    O.bodies.append(utils.wall(z_top, axis=2, material=side_mat))  # the chute's lid
+    O.bodies.append(utils.wall(z_top, axis=2, material=side_mat, mask=scene_kit.MACHINE_MASK))  # the chute's lid
     if m.edges == "slice":
-        O.bodies.append(utils.wall(0.0, axis=1, material=side_mat))
-        O.bodies.append(utils.wall(m.w, axis=1, material=side_mat))
+        O.bodies.append(utils.wall(0.0, axis=1, material=side_mat, mask=scene_kit.MACHINE_MASK))
+        O.bodies.append(utils.wall(m.w, axis=1, material=side_mat, mask=scene_kit.MACHINE_MASK))
     else:  # chute end walls above the rolls; below them the edge option
         for y in (y0, y1):
             chute += quad((-xw, y, zf), (xw, y, zf), (xw, y, z_top), (-xw, y, z_top), side_mat)
@@ -435,7 +436,8 @@ def simulate(ctx):
     __main__.hpgr_roll_control = control
     O.engines = [
         ForceResetter(),
-        InsertionSortCollider([aabb, Bo1_Facet_Aabb(), Bo1_Wall_Aabb()], verletDist=0.2 * r_min),
+        InsertionSortCollider([aabb, Bo1_Facet_Aabb(), Bo1_Wall_Aabb()], verletDist=0.2 * r_min,
+                              avoidSelfInteractionMask=scene_kit.MACHINE_PARTS_APART),
         InteractionLoop([ig2, Ig2_Facet_Sphere_ScGeom(), Ig2_Wall_Sphere_ScGeom()], ip2s, law2s),
         PyRunner(command="hpgr_roll_control()", iterPeriod=control.steps),
         *engines,

@@ -75,6 +75,11 @@ def __getattr__(name):
     raise AttributeError("module 'scene_kit' has no attribute %r" % name)
 
 
+# Machine parts (liners, rolls, chutes, walls) share a mask bit the collider avoids between bodies of equal
+# masks: parts never meet each other, rocks (mask 1) meet them.  Without it the collider lists, and
+# InteractionLoop looks at every step, each pair of parts whose boxes meet (a side wall's box is a plane
+# that every roll facet crosses).
+MACHINE_MASK, MACHINE_PARTS_APART = 0b11, 0b10
 RESULT_FILE = "result.json"
 PARAMS_FILE = "params.json"
 SERIES_FILE = "series.csv"
