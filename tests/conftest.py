@@ -64,6 +64,22 @@ def write_study(folder: Path, data: dict, name: str = "study.yaml") -> Path:
     return path
 
 
+def scene_card(folder: Path, scene_name: str, values: dict, parameters=()) -> Path:
+    """A material card of ``scene_name``'s rock at its test level with ``values`` changed, handing
+    ``parameters`` to the studies that name it: what `dem-cal export --material` writes, without the study."""
+    from dem_cal.cards import CARD_FORMAT, CARD_VERSION, scene_record
+    from dem_cal.scenes import load_scene
+
+    scene = load_scene(scene_name, SCENES)
+    record, resolution = scene_record(scene, {**scene.defaults("test"), **values})
+    card = {"format": CARD_FORMAT, "version": CARD_VERSION, "parameters": {n: record[n] for n in parameters},
+            "scenes": {scene_name: record}, "resolution": {"fidelity": "test", "scenes": {scene_name: resolution}},
+            "verification": {"congruent": True}}
+    path = folder / f"card_{len(list(folder.glob('card_*.yaml')))}.yaml"
+    path.write_text(yaml.safe_dump(card))
+    return path
+
+
 def brazilian_study(**overrides) -> dict:
     """A small valid Brazilian study at the test fidelity."""
     data = {

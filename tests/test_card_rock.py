@@ -6,25 +6,15 @@ import subprocess
 from pathlib import Path
 
 import pytest
-import yaml
 
-from conftest import ROOT, SCENES, requires_yade
-from dem_cal.cards import CARD_FORMAT, CARD_VERSION, scene_record
-from dem_cal.scenes import load_scene
+from conftest import ROOT, SCENES, requires_yade, scene_card
 
 pytestmark = requires_yade
 
 
 def card_file(folder: Path, **values) -> Path:
     """A card of the Brazilian scene's rock at its test level, with ``values`` changed."""
-    scene = load_scene("brazilian", SCENES)
-    record, resolution = scene_record(scene, {**scene.defaults("test"), **values})
-    card = {"format": CARD_FORMAT, "version": CARD_VERSION, "parameters": {}, "scenes": {"brazilian": record},
-            "resolution": {"fidelity": "test", "scenes": {"brazilian": resolution}},
-            "verification": {"congruent": True}}
-    path = folder / f"card_{len(list(folder.iterdir()))}.yaml"
-    path.write_text(yaml.safe_dump(card))
-    return path
+    return scene_card(folder, "brazilian", values)
 
 
 def script(card: Path) -> tuple[int, int, float, int]:

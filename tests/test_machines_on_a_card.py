@@ -5,14 +5,11 @@ import json
 from pathlib import Path
 
 import pytest
-import yaml
 
-from conftest import SCENES, requires_yade, write_study
+from conftest import requires_yade, scene_card, write_study
 from dem_cal import load_study, results_frame, run
-from dem_cal.cards import CARD_FORMAT, CARD_VERSION, scene_record
 from dem_cal.errors import StudyError
 from dem_cal.planning import expand
-from dem_cal.scenes import load_scene
 
 ROCK = {"young_modulus_Pa": 4.0e10, "bond_tensile_strength_Pa": 3.8e7, "bond_model": "moment",
         "density_kg_m3": 2750.0}
@@ -26,17 +23,9 @@ MACHINES = {  # a short window of each machine's test level and one factor at tw
 
 def card_file(folder: Path, sphere_radius_m: float = 0.003, **rock) -> Path:
     """The card of a single-particle calibration at ``sphere_radius_m`` whose pick is ``ROCK`` (with ``rock``
-    changed): what `dem-cal export --material` writes, without the study behind it."""
-    scene = load_scene("single_particle", SCENES)
-    values = {**scene.defaults("test"), **ROCK, **rock, "sphere_radius_m": sphere_radius_m}
-    record, resolution = scene_record(scene, values)
-    card = {"format": CARD_FORMAT, "version": CARD_VERSION, "pick": "max_probability",
-            "parameters": {n: record[n] for n in {**ROCK, **rock}},
-            "resolution": {"fidelity": "test", "scenes": {"single_particle": resolution}},
-            "scenes": {"single_particle": record}, "verification": {"congruent": True}}
-    path = folder / f"card_{len(list(folder.glob('card_*.yaml')))}.yaml"
-    path.write_text(yaml.safe_dump(card))
-    return path
+    changed)."""
+    return scene_card(folder, "single_particle", {**ROCK, **rock, "sphere_radius_m": sphere_radius_m},
+                      parameters={**ROCK, **rock})
 
 
 def machine_study(folder: Path, scene: str, card: Path, resolution: str | None = "card", **fixed) -> Path:
